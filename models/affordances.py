@@ -1,0 +1,250 @@
+"""``affordances``: touch a moving ball, then track a moving square (``fig:example_modulation``).
+
+Hidden states are factorised into the self and one potential configuration per object
+(``x = [x₀, x_ball, x_square]``, each the 3 joint angles); intentions ``iₘ(x) = Wₘ x`` copy an object's
+configuration into the self's (``eq:intention``), combined by the hidden causes ``v`` as
+``Σₘ vₘ (iₘ(x) − x)`` (``eq:intention_dyn``). The causes' prior comes from a tactile belief with bistable
+dynamics (a memory of having touched the ball): ``η_v = [1 − s, s]`` with ``s = σ(β (μ_t − θ))``. The
+link is top-down only: the causes do not revise the tactile belief.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from torch import nn
+
+from pcaif import (
+    Agent,
+    ArmWorld,
+    Intentions,
+    Likelihood,
+    ObjectSpec,
+    Precision,
+    Prior,
+    Sensor,
+    SensorMap,
+    Task,
+    Unit,
+    planar_forward_kinematics,
+    register_task,
+)
+from pcaif.config import ConfigError
+
+from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+
+OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states
+
+
+class HandPosition(nn.Module):
+    """``g_v``: the hand position of one entity's configuration, divided by ``scale``: ``(B, 2)``."""
+
+    def __init__(self, lengths: torch.Tensor, entity: int, scale: float):
+        super().__init__()
+        self.register_buffer("lengths", torch.as_tensor(lengths))
+        self.entity, self.scale = entity, scale
+
+    def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
+        return planar_forward_kinematics(x[:, self.entity], self.lengths)[:, -1] / self.scale
+
+
+class Latch(nn.Module):
+    """``f(x) = κ (σ(γ (x − θ)) − x)``: a one-bit memory with stable states near 0 and 1, switched at ``θ``."""
+
+    def __init__(self, strength: float, threshold: float, steepness: float):
+        super().__init__()
+        self.strength, self.threshold, self.steepness = strength, threshold, steepness
+
+    def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
+        return self.strength * (torch.sigmoid(self.steepness * (x - self.threshold)) - x)
+
+
+def copy_intentions(entities: int, joints: int, targets: list[int]) -> Intentions:
+    """One intention per target entity: the self's configuration becomes the target's, the rest stays."""
+    n = entities * joints
+    weights = torch.zeros(len(targets), n, n)
+    eye = torch.eye(joints)
+    for m, target in enumerate(targets):
+        for e in range(1, entities):
+            weights[m, e * joints : (e + 1) * joints, e * joints : (e + 1) * joints] = eye
+        weights[m, :joints, target * joints : (target + 1) * joints] = eye
+    return Intentions(weights, torch.zeros(len(targets), n))
+
+
+@dataclasses.dataclass
+class AffordancesConfig(ArmTaskConfig):
+    """Attributes:
+    lengths, arm_init_deg, limits_deg: the arm.
+    ball_start, ball_velocity, square_start, square_velocity: straight-line motion (units a step).
+    touch_radius: contact distance of the touch sensor and of ``ball_touched_step``.
+    pi_visual: precision of object and hand positions, measured in units of the arm's reach.
+    pi_dynamics: ``Πₓ`` of the intention dynamics.
+    pi_touch, touch_strength, touch_threshold, touch_steepness, pi_touch_dynamics: the tactile belief
+        (its :class:`Latch` dynamics).
+    pi_cause_prior: ``Π_η,v`` of the causes' prior from the tactile belief.
+    cause_link_gain: ``β`` of the sigmoid from the tactile belief to the causes' prior.
+    cause_rate: relative step size of the causes (see :class:`pcaif.Unit`).
+    noise_visual: std of the position noise (units).
+    """
+
+    steps: int = 300
+    lengths: list[float] = dataclasses.field(default_factory=lambda: [300.0, 200.0, 100.0])
+    arm_init_deg: list[float] = dataclasses.field(default_factory=lambda: [30.0, 30.0, 30.0])
+    limits_deg: list[list[float]] = dataclasses.field(default_factory=lambda: [[-180.0, 180.0], [-160.0, 160.0], [-160.0, 160.0]])
+    ball_start: list[float] = dataclasses.field(default_factory=lambda: [450.0, 0.0])
+    ball_velocity: list[float] = dataclasses.field(default_factory=lambda: [-0.6, 1.6])
+    square_start: list[float] = dataclasses.field(default_factory=lambda: [-250.0, 300.0])
+    square_velocity: list[float] = dataclasses.field(default_factory=lambda: [1.7, 0.0])
+    start_jitter: float = 0.0
+    touch_radius: float = 40.0
+    pi_visual: float = 4.0
+    pi_dynamics: float = 0.5
+    pi_touch: float = 1.0
+    pi_touch_dynamics: float = 0.25
+    touch_strength: float = 2.0
+    touch_threshold: float = 0.3
+    touch_steepness: float = 10.0
+    pi_cause_prior: float = 4.0
+    cause_link_gain: float = 20.0
+    cause_rate: float = 0.3
+    noise_visual: float = 0.0
+
+    def validate(self) -> None:
+        super().validate()
+        joints = len(self.lengths)
+        if len(self.arm_init_deg) != joints or len(self.limits_deg) != joints:
+            raise ConfigError(f"arm_init_deg and limits_deg need {joints} entries (one per length)")
+        for name in ("pi_visual", "pi_dynamics", "pi_touch", "pi_touch_dynamics", "pi_cause_prior", "touch_radius", "cause_rate"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+@register_task
+class AffordancesTask(Task):
+    name = "affordances"
+    summary = "3-DoF arm: touch a moving ball, then track a moving square (fig:example_modulation)"
+    config_cls = AffordancesConfig
+
+    @property
+    def extent(self) -> float:
+        return 1.05 * sum(self.cfg.lengths)
+
+    def build(self):
+        cfg = self.cfg
+        joints, entities = len(cfg.lengths), 1 + len(OBJECTS)
+        lengths = torch.tensor(cfg.lengths)
+        scale = float(lengths.sum())
+        proprio, proprio_sensor, action_map = proprio_pathway(cfg, "arm", joints)
+        visual = {"hand": HandPosition(lengths, 0, scale)}
+        visual.update({name: HandPosition(lengths, i + 1, scale) for i, name in enumerate(OBJECTS)})
+        likelihoods = {"proprio": proprio}
+        likelihoods.update({k: Likelihood(g, Precision(cfg.pi_visual, name=f"arm/{k}")) for k, g in visual.items()})
+        init = torch.deg2rad(torch.tensor(cfg.arm_init_deg)).expand(entities, joints)
+
+        def cause_prior(beliefs):
+            mu_t = beliefs["touch"][0][:, 0].detach()  # (B, 1); top-down only
+            s = torch.sigmoid(cfg.cause_link_gain * (mu_t - cfg.touch_threshold))
+            return torch.cat([1 - s, s], dim=-1)  # (B, 2): [v_ball, v_square]
+
+        arm = Unit(
+            "arm",
+            (entities, joints),
+            orders=2,
+            init_state=init,
+            dynamics=copy_intentions(entities, joints, [1 + i for i in range(len(OBJECTS))]),
+            dynamics_precision=Precision(cfg.pi_dynamics, name="arm/dynamics"),
+            likelihoods=likelihoods,
+            cause_shape=(len(OBJECTS),),
+            init_cause=torch.tensor([1.0, 0.0]),
+            prior_v=Prior(Precision(cfg.pi_cause_prior, name="arm/prior_v"), mean=cause_prior),
+            cause_rate=cfg.cause_rate,
+            batch_size=cfg.batch_size,
+        )
+        touch = Unit(
+            "touch",
+            (1,),
+            orders=2,
+            dynamics=Latch(cfg.touch_strength, cfg.touch_threshold, cfg.touch_steepness),
+            dynamics_precision=Precision(cfg.pi_touch_dynamics, name="touch/dynamics"),
+            likelihoods={"touch": Likelihood(lambda x, v: x, Precision(cfg.pi_touch, name="touch/touch"), linear=True)},
+            batch_size=cfg.batch_size,
+        )
+        sensors = [proprio_sensor, Sensor("hand", "arm", "hand", scale=1 / scale), Sensor("touch_ball", "touch", "touch")]
+        sensors += [Sensor(name, "arm", name, scale=1 / scale) for name in OBJECTS]
+        agent = Agent([arm, touch], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.dt_action)
+        objects = [
+            ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=cfg.touch_radius / 2),
+            ObjectSpec(
+                "square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=cfg.touch_radius / 2
+            ),
+        ]
+        noise = proprio_noise(cfg)
+        if cfg.noise_visual > 0:
+            noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
+        plant = ArmWorld(
+            cfg.lengths,
+            cfg.arm_init_deg,
+            limits_deg=cfg.limits_deg,
+            dt=cfg.dt,
+            objects=objects,
+            touch_radius=cfg.touch_radius,
+            noise=noise,
+            batch_size=cfg.batch_size,
+            device=cfg.device,
+        )
+        return agent, plant
+
+    @staticmethod
+    def _distances(info):
+        return {name: (info["hand"] - info[name]).norm(dim=-1) for name in OBJECTS}  # each (..., B)
+
+    def step_metrics(self, t, out, obs, info):
+        return {f"hand_{k}_dist": v for k, v in self._distances(info).items()}
+
+    def metrics(self, data):
+        info = {k[5:]: v for k, v in data.items() if k.startswith("info/")}
+        dist = self._distances(info)  # (T, B)
+        touched = dist["ball"] < self.cfg.touch_radius
+        first = torch.where(touched.any(0), touched.int().argmax(0), torch.full(touched.shape[1:], -1))
+        last50 = dist["square"][-50:].mean(0)  # (B,)
+        return {
+            "ball_touched_step": int(first.max()) if (first >= 0).all() else -1,
+            "ball_touched_fraction": float((first >= 0).float().mean()),
+            "mean_hand_square_dist_last50": float(last50.mean()),
+            "max_hand_square_dist_last50": float(dist["square"][-50:].max()),
+        }
+
+    def plot(self, data, out_dir):
+        info = {k[5:]: v for k, v in data.items() if k.startswith("info/")}
+        dist = self._distances(info)
+        fig, ax = subplots(4, figsize=(7, 9))
+        ax[0].plot(dist["ball"][:, 0], label="|hand − ball|")
+        ax[0].plot(dist["square"][:, 0], label="|hand − square|")
+        ax[0].axhline(self.cfg.touch_radius, color="k", lw=0.6, ls=":")
+        ax[0].set_ylabel("distance")
+        causes = data["mu_v/arm"][:, 0, 0]  # (T, M)
+        for m, name in enumerate(OBJECTS):
+            ax[1].plot(causes[:, m], label=f"μ_v,{name}")
+        ax[1].set_ylabel("hidden causes")
+        mu = data["mu_x/arm"][:, 0, 0]  # (T, N, J)
+        for m, name in enumerate(OBJECTS):
+            ax[2].plot(torch.rad2deg(mu[:, m + 1, 0] - mu[:, 0, 0]), label=f"e_i,{name} (joint 1, deg)")
+        ax[2].set_ylabel("attractors")
+        ax[3].plot(info["touch_ball"][:, 0, 0], label="o_t")
+        ax[3].plot(data["mu_x/touch"][:, 0, 0, 0], "--", label="μ_t")
+        ax[3].set_ylabel("touch")
+        ax[3].set_xlabel("step")
+        for a in ax:
+            a.legend(loc="best", fontsize=7)
+        return [save_figure(fig, out_dir, "affordances.png")]
+
+    def scene(self, data, t):
+        lengths = torch.tensor(self.cfg.lengths)
+        mu = data["mu_x/arm"][t, 0, 0]  # (N, J)
+        arms = [(data["info/joints"][t, 0], {"color": "tab:blue", "lw": 2})]
+        for e, colour in ((0, "tab:cyan"), (1, "tab:red"), (2, "tab:gray")):
+            arms.append((planar_forward_kinematics(mu[e], lengths), {"color": colour, "ls": "--", "lw": 0.8}))
+        r = self.cfg.touch_radius / 2
+        objects = [(data["info/ball"][t, 0], "ball", r, "tab:red"), (data["info/square"][t, 0], "square", r, "tab:gray")]
+        return {"arms": arms, "objects": objects, "text": f"t={t}"}

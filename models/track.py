@@ -1,0 +1,140 @@
+"""``track``: a 1-DoF agent follows a rotating target encoded as a hidden cause (``fig:example_tracking``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+
+from pcaif import Agent, ArmWorld, Attractor, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit, register_task
+from pcaif.config import ConfigError
+
+from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+
+LENGTH = 100.0
+
+
+def cause_angle(x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``g_v``: the identity on the hidden cause, generating the target angle."""
+    return v[:, 0]
+
+
+@dataclasses.dataclass
+class TrackConfig(ArmTaskConfig):
+    """Attributes:
+    target_start_deg, target_speed_deg: the target's angle at the start and its change a step.
+    belief_init_deg: initial ``μₓ`` and ``μᵥ`` (the paper starts both at 0°).
+    cause_orders: 1 is the paper's static cause (``eq:v_update``, lags by ``v'/k``); 2 makes the
+        cause a path ``[v, v']`` and the attractor ``k (v − x) + v'``, which removes the lag.
+    pi_target, pi_target_vel: precisions of the target angle and of its velocity (embedded from
+        successive samples).
+    pi_dynamics, attractor_gain: ``Πₓ`` and ``k``.
+    """
+
+    steps: int = 300
+    target_start_deg: float = 60.0
+    target_speed_deg: float = 0.8
+    belief_init_deg: float = 0.0
+    cause_orders: int = 2
+    pi_target: float = 2.0
+    pi_target_vel: float = 1.0
+    pi_dynamics: float = 1.0
+    attractor_gain: float = 1.0
+
+    def validate(self) -> None:
+        super().validate()
+        if self.cause_orders not in (1, 2):
+            raise ConfigError(f"cause_orders must be 1 or 2, got {self.cause_orders}")
+
+
+@register_task
+class TrackTask(Task):
+    name = "track"
+    summary = "1-DoF tracking of a rotating target encoded as a hidden cause (fig:example_tracking)"
+    config_cls = TrackConfig
+    extent = 1.2 * LENGTH
+
+    def build(self):
+        cfg = self.cfg
+        kv = cfg.cause_orders
+        likelihood, sensor, action_map = proprio_pathway(cfg, "arm", 1)
+        target_pi = torch.tensor([cfg.pi_target, cfg.pi_target_vel][:kv]).view(kv, 1)
+        unit = Unit(
+            "arm",
+            (1,),
+            orders=2,
+            init_state=math.radians(cfg.belief_init_deg),
+            dynamics=Attractor(gain=cfg.attractor_gain),
+            dynamics_precision=Precision(cfg.pi_dynamics, name="arm/dynamics"),
+            likelihoods={
+                "proprio": likelihood,
+                "target": Likelihood(cause_angle, Precision(target_pi, name="arm/target"), linear=True),
+            },
+            cause_shape=(1,),
+            cause_orders=kv,
+            init_cause=math.radians(cfg.belief_init_deg),
+            batch_size=cfg.batch_size,
+        )
+        sensors = SensorMap([sensor, Sensor("target_angle", "arm", "target", orders=kv, dt=cfg.dt)])
+        agent = Agent([unit], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+        target = ObjectSpec(
+            "target",
+            motion="rotating",
+            radius=LENGTH,
+            phase_deg=cfg.target_start_deg,
+            angular_speed_deg=cfg.target_speed_deg,
+            size=6.0,
+        )
+        plant = ArmWorld(
+            [LENGTH],
+            [cfg.belief_init_deg],
+            dt=cfg.dt,
+            objects=[target],
+            noise=proprio_noise(cfg),
+            batch_size=cfg.batch_size,
+            device=cfg.device,
+        )
+        return agent, plant
+
+    @staticmethod
+    def _lag_deg(info):
+        return torch.rad2deg(info["target_angle"][..., 0] - info["joint_angles"][..., 0]).abs()
+
+    def step_metrics(self, t, out, obs, info):
+        return {"lag_deg": self._lag_deg(info)}
+
+    def metrics(self, data):
+        lag = self._lag_deg({k[5:]: v for k, v in data.items() if k.startswith("info/")})  # (T, B)
+        half = lag[lag.shape[0] // 2 :]
+        return {
+            "mean_abs_lag_deg": float(half.mean()),
+            "max_abs_lag_deg_second_half": float(half.max()),
+            "final_lag_deg": float(lag[-1].mean()),
+        }
+
+    def plot(self, data, out_dir):
+        deg = torch.rad2deg
+        fig, ax = subplots(3)
+        ax[0].plot(deg(data["info/joint_angles"][:, 0, 0]), label="x (real)")
+        ax[0].plot(deg(data["mu_x/arm"][:, 0, 0, 0]), "--", label="μ_x")
+        ax[0].plot(deg(data["info/target_angle"][:, 0, 0]), label="v (target)")
+        ax[0].plot(deg(data["mu_v/arm"][:, 0, 0, 0]), ":", label="μ_v")
+        ax[0].set_ylabel("angle (deg)")
+        ax[1].plot(deg(data["mu_x/arm"][:, 0, 1, 0]), label="μ_x'")
+        if data["mu_v/arm"].shape[2] > 1:
+            ax[1].plot(deg(data["mu_v/arm"][:, 0, 1, 0]), "--", label="μ_v'")
+        ax[1].set_ylabel("deg / time")
+        ax[2].plot(self._lag_deg({k[5:]: v for k, v in data.items() if k.startswith("info/")})[:, 0], label="|target − arm|")
+        ax[2].set_ylabel("lag (deg)")
+        ax[2].set_xlabel("step")
+        for a in ax:
+            a.legend(loc="best", fontsize=7)
+        return [save_figure(fig, out_dir, "track.png")]
+
+    def scene(self, data, t):
+        return {
+            "arms": [(data["info/joints"][t, 0], {"color": "tab:blue"})],
+            "objects": [(data["info/target"][t, 0], "ball", 6.0, "tab:red")],
+            "text": f"t={t}",
+        }

@@ -1,0 +1,124 @@
+"""Typed task configs: dataclass defaults, YAML files that hold what differs, ``--set`` overrides."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import typing
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+__all__ = ["TaskConfig", "ConfigError", "build_config", "config_dir", "parse_overrides", "to_dict"]
+
+C = TypeVar("C", bound="TaskConfig")
+
+
+class ConfigError(ValueError):
+    """A config key or value is not valid for the task."""
+
+
+@dataclasses.dataclass
+class TaskConfig:
+    """Settings every task has.
+
+    Attributes:
+        steps: number of perception–action cycles.
+        seed: seed of the plant's generator.
+        batch_size: independent agents run at once.
+        dt: belief update step and plant time step.
+        log_every: steps between TensorBoard scalars.
+        device: torch device.
+        dtype: ``float32`` or ``float64``.
+    """
+
+    steps: int = 300
+    seed: int = 0
+    batch_size: int = 1
+    dt: float = 0.3
+    log_every: int = 1
+    device: str = "cpu"
+    dtype: str = "float32"
+
+    def validate(self) -> None:
+        """Check values; tasks extend this. Raises :class:`ConfigError` naming the field."""
+        for name in ("steps", "batch_size", "log_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.dt <= 0:
+            raise ConfigError(f"dt must be > 0, got {self.dt}")
+        if self.dtype not in ("float32", "float64"):
+            raise ConfigError(f"dtype must be float32 or float64, got {self.dtype!r}")
+
+
+def config_dir() -> Path:
+    """``$PCAIF_CONFIG_DIR`` or the repository's ``configs/``."""
+    env = os.environ.get("PCAIF_CONFIG_DIR")
+    return Path(env) if env else Path(__file__).resolve().parent.parent / "configs"
+
+
+def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
+    """``["a=1", "b=[1, 2]"]`` → ``{"a": 1, "b": [1, 2]}`` (values parsed as YAML)."""
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects key=value, got {pair!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def _coerce(cls: type, name: str, value: Any) -> Any:
+    hint = typing.get_type_hints(cls)[name]
+    origin = typing.get_origin(hint)
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    if value is None:
+        if type(None) in typing.get_args(hint):
+            return None
+        raise ConfigError(f"{name}: null is not allowed")
+    base = args[0] if origin is typing.Union and len(args) == 1 else hint
+    try:
+        if base is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if base is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if base is bool and isinstance(value, bool):
+            return value
+        if base is str and isinstance(value, str):
+            return value
+        if typing.get_origin(base) in (list, tuple) and isinstance(value, (list, tuple)):
+            return list(value)
+        if typing.get_origin(base) is dict and isinstance(value, dict):
+            return dict(value)
+    except (TypeError, ValueError):
+        pass
+    raise ConfigError(f"{name}: expected {getattr(base, '__name__', base)}, got {value!r}")
+
+
+def build_config(cls: type[C], *layers: Mapping[str, Any], source: str = "config") -> C:
+    """Dataclass defaults, then each mapping of ``layers`` in turn; unknown keys are an error."""
+    valid = [f.name for f in dataclasses.fields(cls)]
+    values: dict[str, Any] = {}
+    for layer in layers:
+        unknown = sorted(set(layer) - set(valid))
+        if unknown:
+            raise ConfigError(f"{source}: unknown key(s) {unknown}; valid keys: {', '.join(valid)}")
+        values.update({k: _coerce(cls, k, v) for k, v in layer.items()})
+    cfg = cls(**values)
+    cfg.validate()
+    return cfg
+
+
+def to_dict(cfg: TaskConfig) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)
+
+
+def load_yaml(path: Path) -> dict[str, Any]:
+    if not path.exists():
+        return {}
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of keys to values")
+    return data

@@ -1,0 +1,32 @@
+"""Core of pcaif: precisions, units, the agent, sensors, action maps, intentions."""
+
+from .action import ActionMap, LinearActionMap
+from .agent import Agent, Inputs, StepOutput
+from .errors import DivergenceError
+from .generalized import shift, shift_by
+from .intention import Attractor, Intentions
+from .precision import Precision, gaussian_energy
+from .sensors import Sensor, SensorMap
+from .unit import Beliefs, Likelihood, Prior, Unit, generalized_prediction
+
+__all__ = [
+    "ActionMap",
+    "Agent",
+    "Attractor",
+    "Beliefs",
+    "DivergenceError",
+    "Inputs",
+    "Intentions",
+    "Likelihood",
+    "LinearActionMap",
+    "Precision",
+    "Prior",
+    "Sensor",
+    "SensorMap",
+    "StepOutput",
+    "Unit",
+    "gaussian_energy",
+    "generalized_prediction",
+    "shift",
+    "shift_by",
+]

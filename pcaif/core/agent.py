@@ -1,0 +1,226 @@
+"""The agent: units whose summed free energy is descended by one autograd call a step."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import NamedTuple
+
+import torch
+from torch import nn
+
+from .action import ActionMap
+from .errors import DivergenceError
+from .generalized import shift
+from .sensors import SensorMap
+from .unit import Beliefs, Unit
+
+__all__ = ["Agent", "StepOutput", "Inputs"]
+
+#: ``{unit name: {modality or 'eta_x'/'eta_v': tensor}}``
+Inputs = Mapping[str, Mapping[str, torch.Tensor]]
+
+
+class StepOutput(NamedTuple):
+    free_energy: torch.Tensor  #: ``(B,)`` total free energy before the update
+    terms: dict[str, torch.Tensor]  #: ``{"unit/term": (B,)}``
+    action: torch.Tensor | None  #: ``(B, A)`` motor command after the update
+
+
+class Agent(nn.Module):
+    r"""A set of units descending one free energy ``F = Σ_units Σ_terms E``.
+
+    One :meth:`step` takes a single ``torch.autograd.grad`` of ``Σ_b F_b`` with respect to every belief
+    and to the proprioceptive observation, then updates
+
+    * states (``eq:hidden_update``): ``μ̃ₓ ← μ̃ₓ + Δt (D μ̃ₓ − ∂F/∂μ̃ₓ)``;
+    * causes (``eq:v_update``): ``μ̃ᵥ ← μ̃ᵥ + r Δt (D μ̃ᵥ − ∂F/∂μ̃ᵥ)``, i.e. ``μᵥ ← μᵥ − r Δt ∂F/∂μᵥ``
+      for a single order (``r`` is the unit's ``cause_rate``, 1 by default);
+    * action (``eq:motor``): ``a ← a − Δt_a (∂õ_p/∂a)ᵀ ∂F/∂õ_p`` through the :class:`ActionMap`.
+
+    Batch elements never interact: ``F`` is a sum of per-agent terms, so every gradient is per agent.
+
+    Args:
+        units: the units; their names must be unique.
+        dt: ``Δt`` of the belief updates, also the time between plant steps.
+        sensors: maps the plant's observation dict to the units' inputs.
+        action_map: the reflex arc; ``None`` for a purely perceptual agent.
+        dt_action: ``Δt_a`` (defaults to ``dt``).
+    """
+
+    def __init__(
+        self,
+        units: Sequence[Unit],
+        *,
+        dt: float,
+        sensors: SensorMap | None = None,
+        action_map: ActionMap | None = None,
+        dt_action: float | None = None,
+    ):
+        super().__init__()
+        names = [u.name for u in units]
+        if len(set(names)) != len(names):
+            raise ValueError(f"agent: unit names must be unique, got {names}")
+        if dt <= 0 or (dt_action is not None and dt_action <= 0):
+            raise ValueError(f"agent: dt and dt_action must be > 0, got {dt}, {dt_action}")
+        self.units = nn.ModuleDict({u.name: u for u in units})
+        if len({u.batch_size for u in units}) > 1:
+            raise ValueError(f"agent: units have different batch sizes {[u.batch_size for u in units]}")
+        self.dt = dt
+        self.dt_action = dt if dt_action is None else dt_action
+        self.sensors = sensors if sensors is not None else SensorMap([])
+        self.action_map = action_map
+        if action_map is not None and action_map.unit not in self.units:
+            raise ValueError(f"agent: action map refers to unknown unit '{action_map.unit}'")
+        self.register_buffer("action", None)
+        self.register_buffer("t", torch.zeros((), dtype=torch.long))
+        self.reset()
+
+    @property
+    def batch_size(self) -> int:
+        return next(iter(self.units.values())).batch_size
+
+    def reset(self, batch_size: int | None = None) -> None:
+        """Beliefs to their initial values, action to zero, sensors emptied."""
+        for unit in self.units.values():
+            unit.reset(batch_size)
+        self.sensors.reset()
+        self.t.zero_()
+        if self.action_map is not None:
+            ref = next(iter(self.units.values())).mu_x
+            self.action = ref.new_zeros(self.batch_size, self.action_map.action_dim)
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        if state_dict.get(prefix + "action") is not None:
+            self.action = torch.empty_like(state_dict[prefix + "action"])
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    # ------------------------------------------------------------------ beliefs
+    def beliefs(self) -> Beliefs:
+        """Current beliefs ``{unit: (μ̃ₓ, μ̃ᵥ)}`` (the stored tensors; clone before changing them)."""
+        return {name: (u.mu_x, u.mu_v) for name, u in self.units.items()}
+
+    def set_beliefs(self, beliefs: Beliefs) -> None:
+        for name, (mu_x, mu_v) in beliefs.items():
+            unit = self.units[name]
+            unit.mu_x = mu_x.detach()
+            if mu_v is not None:
+                unit.mu_v = mu_v.detach()
+
+    # ------------------------------------------------------------------ energy
+    def energy_terms(self, inputs: Inputs, beliefs: Beliefs | None = None) -> dict[str, torch.Tensor]:
+        """``{"unit/term": (B,)}`` at ``beliefs`` (default: the current ones)."""
+        beliefs = self.beliefs() if beliefs is None else beliefs
+        unknown = set(inputs) - set(self.units)
+        if unknown:
+            raise ValueError(f"agent: inputs for unknown units {sorted(unknown)} (units: {sorted(self.units)})")
+        terms = {}
+        for name, unit in self.units.items():
+            mu_x, mu_v = beliefs[name]
+            for term, value in unit.energy_terms(mu_x, mu_v, inputs.get(name, {}), beliefs).items():
+                terms[f"{name}/{term}"] = value
+        return terms
+
+    def free_energy(self, inputs: Inputs, beliefs: Beliefs | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Total ``F (B,)`` and its terms. Differentiable in beliefs and in learnable parameters."""
+        terms = self.energy_terms(inputs, beliefs)
+        return torch.stack(list(terms.values())).sum(0), terms
+
+    def check_inputs(self, inputs: Inputs) -> None:
+        for name, unit_inputs in inputs.items():
+            if name in self.units:
+                self.units[name].check_inputs(unit_inputs)
+
+    # ------------------------------------------------------------------ update
+    def update(self, inputs: Inputs, beliefs: Beliefs | None = None, action: torch.Tensor | None = None):
+        """One inference and action update as a function of ``(beliefs, inputs, action)``.
+
+        Returns:
+            ``(new_beliefs, new_action, F, terms)``; nothing stored in the agent is changed.
+        """
+        beliefs = self.beliefs() if beliefs is None else beliefs
+        action = self.action if action is None else action
+        leaves = {
+            n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_()) for n, (x, v) in beliefs.items()
+        }
+        inputs = {n: dict(d) for n, d in inputs.items()}
+        obs_p = None
+        if self.action_map is not None:
+            am = self.action_map
+            obs_p = inputs[am.unit][am.modality].detach().requires_grad_()
+            inputs[am.unit][am.modality] = obs_p
+        with torch.enable_grad():
+            free_energy, terms = self.free_energy(inputs, leaves)
+            wrt = [t for pair in leaves.values() for t in pair if t is not None]
+            wrt += [obs_p] if obs_p is not None else []
+            grads = list(torch.autograd.grad(free_energy.sum(), wrt, allow_unused=True))
+        new_beliefs = {}
+        for name, (mu_x, mu_v) in leaves.items():
+            new_x = self._descend(mu_x, grads.pop(0), self.dt)
+            new_v = None if mu_v is None else self._descend(mu_v, grads.pop(0), self.dt * self.units[name].cause_rate)
+            new_beliefs[name] = (new_x, new_v)
+        new_action = None
+        if obs_p is not None:
+            grad_o = grads.pop(0)
+            grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
+            new_action = action - self.dt_action * self.action_map.vjp(action, grad_o)
+        return new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()}
+
+    @staticmethod
+    def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float) -> torch.Tensor:
+        grad = torch.zeros_like(mu) if grad is None else grad
+        return (mu + dt * (shift(mu) - grad)).detach()
+
+    def step(self, obs: Mapping[str, torch.Tensor] | None = None, inputs: Inputs | None = None) -> StepOutput:
+        """Read the plant's observations ``obs`` (through the sensors) and/or explicit ``inputs``, infer and act.
+
+        Raises:
+            ValueError: bad input (shape, NaN/Inf, missing modality); the agent is unchanged.
+            DivergenceError: the update produced NaN/Inf; the agent is unchanged.
+        """
+        sensed, pending = self.sensors.read(obs) if obs is not None else ({}, [])
+        for name, extra in (inputs or {}).items():
+            sensed.setdefault(name, {}).update(extra)
+        self.check_inputs(sensed)
+        new_beliefs, new_action, free_energy, terms = self.update(sensed)
+        self._check_finite(new_beliefs, new_action)
+        self.set_beliefs(new_beliefs)
+        if new_action is not None:
+            self.action = new_action
+        self.sensors.commit(pending)
+        self.t += 1
+        return StepOutput(free_energy, terms, self.action)
+
+    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None) -> None:
+        for name, (mu_x, mu_v) in beliefs.items():
+            if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
+                raise DivergenceError(
+                    f"unit '{name}': belief update at step {int(self.t)} produced NaN/Inf; the integration "
+                    f"is unstable at dt={self.dt}: try a smaller dt (or smaller precisions)"
+                )
+        if action is not None and not torch.isfinite(action).all():
+            raise DivergenceError(
+                f"action produced NaN/Inf at step {int(self.t)}: try a smaller dt_action (now {self.dt_action})"
+            )
+
+    # ------------------------------------------------------------------ inspection
+    def gradient_components(self, inputs: Inputs) -> dict[str, dict[str, tuple]]:
+        """``{"unit/term": {unit: (∂E/∂μ̃ₓ, ∂E/∂μ̃ᵥ)}}`` at the current beliefs, one autograd call a term.
+
+        For plots of what drives an update (``fig:example_reaching`` b); not used by :meth:`step`.
+        """
+        leaves = {
+            n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_())
+            for n, (x, v) in self.beliefs().items()
+        }
+        wrt_names = [(n, i) for n, pair in leaves.items() for i, t in enumerate(pair) if t is not None]
+        wrt = [leaves[n][i] for n, i in wrt_names]
+        out = {}
+        with torch.enable_grad():
+            terms = self.energy_terms(inputs, leaves)
+            for key, value in terms.items():
+                grads = torch.autograd.grad(value.sum(), wrt, allow_unused=True, retain_graph=True)
+                per_unit: dict[str, list] = {n: [None, None] for n in leaves}
+                for (n, i), g in zip(wrt_names, grads, strict=True):
+                    per_unit[n][i] = torch.zeros_like(leaves[n][i]) if g is None else g
+                out[key] = {n: tuple(v) for n, v in per_unit.items()}
+        return out

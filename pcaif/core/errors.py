@@ -1,0 +1,24 @@
+"""Errors raised by pcaif, and the input checks that raise them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+__all__ = ["DivergenceError", "check_tensor"]
+
+
+class DivergenceError(RuntimeError):
+    """A belief update produced NaN or Inf; the agent's state was left as it was before the step."""
+
+
+def check_tensor(name: str, value: torch.Tensor, shape: Sequence[int | None]) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite tensor of ``shape`` (``None`` = any size)."""
+    if not isinstance(value, torch.Tensor):
+        raise ValueError(f"{name}: expected a tensor, got {type(value).__name__}")
+    want = tuple("*" if s is None else s for s in shape)
+    if value.dim() != len(shape) or any(s is not None and s != v for s, v in zip(shape, value.shape, strict=False)):
+        raise ValueError(f"{name}: expected shape {want}, got {tuple(value.shape)}")
+    if not torch.isfinite(value).all():
+        raise ValueError(f"{name}: contains NaN or Inf")

@@ -1,0 +1,82 @@
+"""Precisions (inverse variances) of Gaussian prediction errors."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+__all__ = ["Precision", "gaussian_energy"]
+
+
+def gaussian_energy(eps: torch.Tensor, precision: torch.Tensor) -> torch.Tensor:
+    r"""Energy of a Gaussian prediction error, per batch element.
+
+    .. math:: E = \tfrac12 \varepsilon^T \Pi \varepsilon - \tfrac12 \ln|\Pi|
+
+    Args:
+        eps: prediction error ``(B, *E)``.
+        precision: diagonal precision broadcastable to ``E`` (a scalar or any trailing shape).
+
+    Returns:
+        ``(B,)`` energies.
+    """
+    pi = precision.expand(eps.shape[1:])
+    quad = 0.5 * (pi * eps.square()).flatten(1).sum(1)
+    return quad - 0.5 * torch.log(pi).sum()
+
+
+class Precision(nn.Module):
+    """A fixed or learnable, scalar or diagonal precision ``Π``.
+
+    Learnable precisions are log-parameterised (``Π = exp(λ)``), so an optimiser can never make them
+    non-positive; the energy carries ``-½ log|Π|``, which keeps learning a precision well posed.
+
+    Args:
+        value: positive scalar or tensor (the diagonal; any shape that broadcasts to the errors it
+            weights, e.g. ``(K, *S)`` to give each temporal order its own precision).
+        learnable: if ``True`` the log-precision is an ``nn.Parameter``.
+        name: used in error messages.
+
+    Raises:
+        ValueError: if any entry of ``value`` is not a finite positive number.
+    """
+
+    def __init__(self, value: float | torch.Tensor, learnable: bool = False, name: str = "precision"):
+        super().__init__()
+        value = torch.as_tensor(value, dtype=torch.get_default_dtype())
+        if not torch.isfinite(value).all() or (value <= 0).any():
+            raise ValueError(
+                f"{name}: precisions must be finite and > 0, got {value.tolist()} "
+                "(to switch a term off, leave the precision out instead of setting it to 0)"
+            )
+        self.name = name
+        self.learnable = learnable
+        log_value = value.log()
+        if learnable:
+            self.log_value = nn.Parameter(log_value)
+        else:
+            self.register_buffer("log_value", log_value)
+
+    @property
+    def value(self) -> torch.Tensor:
+        """The precision ``Π`` itself (same shape as ``log_value``)."""
+        return self.log_value.exp()
+
+    def energy(self, eps: torch.Tensor) -> torch.Tensor:
+        """``½ εᵀΠε − ½ log|Π|`` per batch element; ``eps`` is ``(B, *E)``."""
+        pi = self.value
+        try:
+            torch.broadcast_shapes(pi.shape, eps.shape[1:])
+        except RuntimeError:
+            raise ValueError(
+                f"{self.name}: precision of shape {tuple(pi.shape)} does not broadcast to errors of "
+                f"shape {tuple(eps.shape[1:])} (batch dimension excluded)"
+            ) from None
+        if torch.broadcast_shapes(pi.shape, eps.shape[1:]) != eps.shape[1:]:
+            raise ValueError(
+                f"{self.name}: precision of shape {tuple(pi.shape)} is larger than the errors it weights {tuple(eps.shape[1:])}"
+            )
+        return gaussian_energy(eps, pi)
+
+    def extra_repr(self) -> str:
+        return f"name={self.name!r}, shape={tuple(self.log_value.shape)}, learnable={self.learnable}"

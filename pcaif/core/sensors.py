@@ -1,0 +1,102 @@
+"""Sensors: turn a plant's observations into a unit's (generalized) observations."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import nn
+
+from .errors import check_tensor
+
+__all__ = ["Sensor", "SensorMap"]
+
+
+class Sensor(nn.Module):
+    """One modality of one unit, fed from one or more keys of the plant's observations.
+
+    Args:
+        source: a key of the plant's observation dict, or a list of keys that are the successive
+            temporal orders (e.g. ``["joint_angles", "joint_velocities"]``).
+        unit: receiving unit; modality: its likelihood.
+        orders: with a single ``source``, the number of orders to embed: order ``k`` is the ``k``-th
+            backward difference of the last samples divided by ``dtᵏ`` (zero until enough samples arrived).
+        dt: time between samples, in the agent's time units.
+        scale: factor applied to the samples (a change of units at the sensory edge).
+    """
+
+    def __init__(
+        self, source: str | Sequence[str], unit: str, modality: str, orders: int = 1, dt: float = 1.0, scale: float = 1.0
+    ):
+        super().__init__()
+        self.scale = scale
+        self.sources = [source] if isinstance(source, str) else list(source)
+        if len(self.sources) > 1 and orders not in (1, len(self.sources)):
+            raise ValueError(f"sensor '{unit}/{modality}': orders={orders} but {len(self.sources)} sources")
+        self.unit, self.modality = unit, modality
+        self.embed_orders = orders if len(self.sources) == 1 else 1
+        self.dt = dt
+        self.register_buffer("history", None)  # (B, orders, *O), newest sample first
+        self.register_buffer("count", torch.zeros((), dtype=torch.long))
+
+    def read(self, obs: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Return the observation ``(B, Ko, *O)`` and the new history (committed by :meth:`commit`)."""
+        for key in self.sources:
+            if key not in obs:
+                raise ValueError(f"sensor '{self.unit}/{self.modality}': observation '{key}' missing (got {sorted(obs)})")
+            check_tensor(f"observation '{key}'", obs[key], (None,) * obs[key].dim())
+        if len(self.sources) > 1:
+            return self.scale * torch.stack([obs[k] for k in self.sources], dim=1), None
+        sample = self.scale * obs[self.sources[0]]
+        if self.embed_orders == 1:
+            return sample.unsqueeze(1), None
+        if self.history is None or self.history.shape[0] != sample.shape[0] or self.count == 0:
+            history = sample.unsqueeze(1).expand(-1, self.embed_orders, *sample.shape[1:]).clone()
+        else:
+            history = torch.cat([sample.unsqueeze(1), self.history[:, :-1]], dim=1)
+        n = int(min(self.count.item() + 1, self.embed_orders))
+        orders, diff = [sample], history
+        for k in range(1, self.embed_orders):
+            diff = (diff[:, :-1] - diff[:, 1:]) / self.dt
+            orders.append(diff[:, 0] if k < n else torch.zeros_like(sample))
+        return torch.stack(orders, dim=1), history
+
+    def commit(self, history: torch.Tensor | None) -> None:
+        if history is not None:
+            self.history = history
+            self.count += 1
+
+    def reset(self) -> None:
+        self.history = None
+        self.count.zero_()
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        if state_dict.get(prefix + "history") is not None:
+            self.history = torch.empty_like(state_dict[prefix + "history"])
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+class SensorMap(nn.Module):
+    """All sensors of an agent: ``read(obs)`` gives ``{unit: {modality: (B, Ko, *O)}}``."""
+
+    def __init__(self, sensors: Sequence[Sensor]):
+        super().__init__()
+        self.sensors = nn.ModuleList(sensors)
+
+    def read(self, obs: Mapping[str, torch.Tensor]):
+        inputs: dict[str, dict[str, torch.Tensor]] = {}
+        pending = []
+        for sensor in self.sensors:
+            value, history = sensor.read(obs)
+            inputs.setdefault(sensor.unit, {})[sensor.modality] = value
+            pending.append((sensor, history))
+        return inputs, pending
+
+    @staticmethod
+    def commit(pending) -> None:
+        for sensor, history in pending:
+            sensor.commit(history)
+
+    def reset(self) -> None:
+        for sensor in self.sensors:
+            sensor.reset()

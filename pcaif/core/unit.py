@@ -1,0 +1,260 @@
+"""The basic unit: beliefs over a path of hidden states (and hidden causes) and its energy terms."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import torch
+from torch import nn
+from torch.func import jvp
+
+from .errors import check_tensor
+from .generalized import shift_by
+from .precision import Precision
+
+__all__ = ["Unit", "Likelihood", "Prior", "Beliefs", "generalized_prediction"]
+
+#: ``{unit name: (mu_x (B, K, *S), mu_v (B, Kv, *C) or None)}``
+Beliefs = dict[str, tuple[torch.Tensor, torch.Tensor | None]]
+#: ``g(x, v)`` or ``f(x, v)``: ``x`` is the 0th order ``(B, *S)``, ``v`` the whole cause path or None.
+StateFn = Callable[[torch.Tensor, torch.Tensor | None], torch.Tensor]
+
+
+def generalized_prediction(fn: StateFn, mu_x: torch.Tensor, mu_v: torch.Tensor | None, orders: int, linear: bool = False):
+    r"""Predictions of ``fn`` for the first ``orders`` temporal orders, under local linearity.
+
+    Order 0 is ``fn(x, ṽ)``; order ``k ≥ 1`` is the directional derivative
+    ``∂ₓfn · x⁽ᵏ⁾ + ∂ᵥfn · Dᵏṽ`` (computed with ``torch.func.jvp``, so ``fn`` may be any
+    differentiable callable).
+
+    Args:
+        fn: ``fn(x (B, *S), v (B, Kv, *C) | None) -> (B, *O)``.
+        mu_x: state path ``(B, K, *S)`` with ``K ≥ orders``.
+        mu_v: cause path ``(B, Kv, *C)`` or ``None``.
+        orders: number of orders to predict.
+        linear: ``fn`` is linear (no offset), so order ``k`` is ``fn(x⁽ᵏ⁾, Dᵏṽ)`` and needs no jvp.
+
+    Returns:
+        ``(B, orders, *O)``.
+    """
+    x0 = mu_x[:, 0]
+    out = [fn(x0, mu_v)]
+    for k in range(1, orders):
+        if linear:
+            tangent = fn(mu_x[:, k], None if mu_v is None else shift_by(mu_v, k))
+        elif mu_v is None:
+            _, tangent = jvp(lambda x: fn(x, None), (x0,), (mu_x[:, k],))
+        else:
+            _, tangent = jvp(fn, (x0, mu_v), (mu_x[:, k], shift_by(mu_v, k)))
+        out.append(tangent)
+    return torch.stack(out, dim=1)
+
+
+class Likelihood(nn.Module):
+    """One sensory modality ``o = g(x, v) + w`` with precision ``Π_o``.
+
+    Args:
+        g: prediction ``g(x (B, *S), v (B, Kv, *C) | None) -> (B, *O)``; any differentiable callable
+            or module (a module's parameters become learnable parameters of the agent).
+        precision: ``Π_o``; it may give each order its own value with a leading order axis.
+        linear: declare ``g`` linear without offset (a selection, a fixed matrix): higher orders are
+            then ``g(x⁽ᵏ⁾, Dᵏṽ)`` instead of a jvp. Only a speed-up; the result is the same.
+    """
+
+    def __init__(self, g: StateFn, precision: Precision, linear: bool = False):
+        super().__init__()
+        self.g = g
+        self.precision = precision
+        self.linear = linear
+
+
+class Prior(nn.Module):
+    """A Gaussian prior ``η`` over the 0th order(s) of a belief, with precision ``Π_η``.
+
+    Args:
+        precision: ``Π_η``.
+        mean: where ``η`` comes from: ``None`` reads it from the inputs of each step (key ``eta_x`` or
+            ``eta_v`` of the unit), a tensor fixes it, and a callable ``mean(beliefs) -> (B, …)`` computes it
+            from the agent's beliefs, so that errors flow both ways between units (a hierarchical link).
+            A mean with a leading order axis ``(B, K', …)`` constrains the first ``K'`` orders.
+    """
+
+    def __init__(self, precision: Precision, mean: torch.Tensor | Callable[[Beliefs], torch.Tensor] | None = None):
+        super().__init__()
+        self.precision = precision
+        self.link = mean if callable(mean) else None
+        self.register_buffer("fixed", None if mean is None or callable(mean) else torch.as_tensor(mean))
+
+
+class Unit(nn.Module):
+    r"""A continuous-time unit: beliefs over a path of hidden states ``μ̃ₓ`` and, optionally, hidden causes ``μ̃ᵥ``.
+
+    The unit contributes named energy terms ``½ εᵀΠε − ½ log|Π|`` per batch element (``eq:pred_error``):
+
+    * ``prior_x``: ``ε_η,x = μₓ − ηₓ``; ``prior_v``: ``ε_η,v = μᵥ − ηᵥ``;
+    * ``lik_<modality>``: ``ε_o = o − g(μₓ, μ̃ᵥ)`` for every order the observation carries;
+    * ``dynamics``: ``εₓ⁽ᵏ⁾ = μₓ⁽ᵏ⁺¹⁾ − f⁽ᵏ⁾(μₓ, μ̃ᵥ)`` for ``k < K − 1`` (``eq:eps_x``).
+
+    The :class:`~pcaif.Agent` differentiates the sum of all terms to update the beliefs
+    (``eq:hidden_update``, ``eq:v_update``).
+
+    Args:
+        name: unit name, used for its terms and in error messages.
+        state_shape: shape ``S`` of one order of the hidden states (e.g. ``(entities, joints)``).
+        orders: number ``K ≥ 1`` of temporal orders of the states.
+        init_state: initial 0th order, broadcastable to ``S`` (higher orders start at 0). Default zeros.
+        dynamics: ``f(x, v) -> (B, *S)``; ``None`` leaves the higher orders free.
+        dynamics_precision: ``Πₓ`` (required with ``dynamics``).
+        likelihoods: ``{modality: Likelihood}``.
+        prior_x, prior_v: optional :class:`Prior` over states and causes.
+        cause_shape: shape ``C`` of the hidden causes; ``None`` for a unit without causes.
+        cause_orders: ``Kv ≥ 1``; ``Kv = 1`` is the static update of ``eq:v_update``, more orders make the
+            cause a path that is updated like the states.
+        init_cause: initial 0th order of the causes.
+        cause_rate: relative step size of the cause update (a time constant: the cause moves
+            ``cause_rate`` times as fast as the states). Stiff causes, e.g. gains of large attractors,
+            need a rate below 1 to stay stable at a given ``dt``.
+        batch_size: number of independent agents ``B``.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        state_shape: Sequence[int],
+        *,
+        orders: int = 2,
+        init_state: torch.Tensor | float | None = None,
+        dynamics: StateFn | None = None,
+        dynamics_precision: Precision | None = None,
+        likelihoods: Mapping[str, Likelihood] | None = None,
+        prior_x: Prior | None = None,
+        prior_v: Prior | None = None,
+        cause_shape: Sequence[int] | None = None,
+        cause_orders: int = 1,
+        init_cause: torch.Tensor | float | None = None,
+        cause_rate: float = 1.0,
+        batch_size: int = 1,
+    ):
+        super().__init__()
+        if orders < 1 or cause_orders < 1:
+            raise ValueError(f"unit '{name}': orders and cause_orders must be >= 1, got {orders}, {cause_orders}")
+        if dynamics is not None and (orders < 2 or dynamics_precision is None):
+            raise ValueError(f"unit '{name}': dynamics need orders >= 2 and a dynamics_precision")
+        if cause_rate <= 0:
+            raise ValueError(f"unit '{name}': cause_rate must be > 0, got {cause_rate}")
+        if prior_v is not None and cause_shape is None:
+            raise ValueError(f"unit '{name}': prior_v given but the unit has no cause_shape")
+        self.name = name
+        self.state_shape = tuple(state_shape)
+        self.orders = orders
+        self.cause_shape = None if cause_shape is None else tuple(cause_shape)
+        self.cause_orders = cause_orders
+        self.cause_rate = cause_rate
+        self.dynamics = dynamics
+        self.dynamics_precision = dynamics_precision
+        self.likelihoods = nn.ModuleDict(dict(likelihoods or {}))
+        self.prior_x = prior_x
+        self.prior_v = prior_v
+        self.register_buffer("init_state", self._initial(init_state, self.state_shape, "init_state"))
+        self.register_buffer("init_cause", None)
+        if self.cause_shape is not None:
+            self.init_cause = self._initial(init_cause, self.cause_shape, "init_cause")
+        self.register_buffer("mu_x", torch.empty(0))
+        self.register_buffer("mu_v", None)
+        self.reset(batch_size)
+
+    def _initial(self, value, shape, field):
+        value = torch.zeros(shape) if value is None else torch.as_tensor(value, dtype=torch.get_default_dtype())
+        try:
+            return value.expand(shape).clone()
+        except RuntimeError:
+            raise ValueError(f"unit '{self.name}': {field} of shape {tuple(value.shape)} does not fit {shape}") from None
+
+    def reset(self, batch_size: int | None = None, init_state: torch.Tensor | None = None) -> None:
+        """Set the beliefs to their initial values: 0th order from ``init_state`` (``(B, *S)`` or ``S``)."""
+        b = self.batch_size if batch_size is None else batch_size
+        x0 = self.init_state if init_state is None else init_state.to(self.init_state)
+        mu_x = torch.zeros((b, self.orders, *self.state_shape), dtype=x0.dtype, device=x0.device)
+        mu_x[:, 0] = x0
+        self.mu_x = mu_x
+        if self.cause_shape is not None:
+            mu_v = torch.zeros((b, self.cause_orders, *self.cause_shape), dtype=x0.dtype, device=x0.device)
+            mu_v[:, 0] = self.init_cause
+            self.mu_v = mu_v
+
+    @property
+    def batch_size(self) -> int:
+        return self.mu_x.shape[0] if self.mu_x.dim() > 0 else 1
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # beliefs are resized to the checkpoint's batch size before they are copied
+        for key in ("mu_x", "mu_v"):
+            if prefix + key in state_dict and state_dict[prefix + key] is not None:
+                setattr(self, key, torch.empty_like(state_dict[prefix + key]))
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    # ------------------------------------------------------------------ energy
+    def _prior_mean(self, prior: Prior, key: str, inputs: Mapping, beliefs: Beliefs) -> torch.Tensor:
+        if prior.link is not None:
+            return prior.link(beliefs)
+        if prior.fixed is not None:
+            return prior.fixed.expand(self.batch_size, *prior.fixed.shape)
+        if key not in inputs:
+            raise ValueError(f"unit '{self.name}': prior needs input '{key}' but the step got {sorted(inputs)}")
+        return inputs[key]
+
+    def _prior_error(self, mu: torch.Tensor, eta: torch.Tensor, what: str) -> torch.Tensor:
+        # eta is (B, *X) for the 0th order or (B, K', *X) for the first K' orders
+        if eta.shape[1:] == mu.shape[2:]:
+            return mu[:, 0] - eta
+        if eta.dim() == mu.dim() and eta.shape[2:] == mu.shape[2:] and eta.shape[1] <= mu.shape[1]:
+            return mu[:, : eta.shape[1]] - eta
+        raise ValueError(f"unit '{self.name}': {what} of shape {tuple(eta.shape)} does not fit beliefs {tuple(mu.shape)}")
+
+    def energy_terms(
+        self, mu_x: torch.Tensor, mu_v: torch.Tensor | None, inputs: Mapping[str, torch.Tensor], beliefs: Beliefs
+    ) -> dict[str, torch.Tensor]:
+        """Named energies ``(B,)`` of this unit at the given beliefs.
+
+        Args:
+            mu_x: ``(B, K, *S)``; mu_v: ``(B, Kv, *C)`` or ``None``.
+            inputs: ``{modality: o (B, Ko, *O)}`` and, for priors read from the inputs, ``eta_x``/``eta_v``.
+            beliefs: every unit's beliefs, for linked priors.
+        """
+        terms = {}
+        if self.prior_x is not None:
+            eta = self._prior_mean(self.prior_x, "eta_x", inputs, beliefs)
+            terms["prior_x"] = self.prior_x.precision.energy(self._prior_error(mu_x, eta, "eta_x"))
+        if self.prior_v is not None:
+            eta = self._prior_mean(self.prior_v, "eta_v", inputs, beliefs)
+            terms["prior_v"] = self.prior_v.precision.energy(self._prior_error(mu_v, eta, "eta_v"))
+        for modality, lik in self.likelihoods.items():
+            terms[f"lik_{modality}"] = lik.precision.energy(self.observation_error(modality, mu_x, mu_v, inputs))
+        if self.dynamics is not None:
+            f = generalized_prediction(self.dynamics, mu_x, mu_v, self.orders - 1)  # (B, K-1, *S)
+            terms["dynamics"] = self.dynamics_precision.energy(mu_x[:, 1:] - f)
+        return terms
+
+    def observation_error(self, modality: str, mu_x, mu_v, inputs) -> torch.Tensor:
+        """``ε_o = o − g̃(μ̃)`` for every order of the observation, ``(B, Ko, *O)``."""
+        if modality not in inputs:
+            raise ValueError(f"unit '{self.name}': no observation for modality '{modality}' (got {sorted(inputs)})")
+        obs = inputs[modality]
+        if obs.dim() < 2 or obs.shape[1] > self.orders:
+            raise ValueError(
+                f"unit '{self.name}', modality '{modality}': observation must be (B, Ko, *O) with "
+                f"1 <= Ko <= {self.orders} orders, got shape {tuple(obs.shape)}"
+            )
+        lik = self.likelihoods[modality]
+        pred = generalized_prediction(lik.g, mu_x, mu_v, obs.shape[1], lik.linear)
+        if pred.shape != obs.shape:
+            raise ValueError(
+                f"unit '{self.name}', modality '{modality}': observation shape {tuple(obs.shape)} "
+                f"does not match the prediction {tuple(pred.shape)}"
+            )
+        return obs - pred
+
+    def check_inputs(self, inputs: Mapping[str, torch.Tensor]) -> None:
+        """Raise ``ValueError`` naming the field if an input has the wrong batch size or is not finite."""
+        for key, value in inputs.items():
+            check_tensor(f"unit '{self.name}', input '{key}'", value, (self.batch_size,) + (None,) * (value.dim() - 1))

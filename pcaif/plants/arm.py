@@ -1,0 +1,129 @@
+"""A planar N-DoF arm with velocity-controlled joints, in a scene of moving objects."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+
+from ..core.errors import check_tensor
+from ..kinematics import planar_forward_kinematics
+from .base import Observation
+from .objects import MovingObjects, ObjectSpec
+
+__all__ = ["ArmWorld"]
+
+
+class ArmWorld:
+    """Generative process: ``θ_{t+1} = clip(θ_t + Δt a_t, limits)``, objects moving, touch sensed.
+
+    Observations (each ``(B, …)``): ``joint_angles`` and ``joint_velocities`` ``(B, J)`` (radians,
+    radians per time unit), ``hand`` ``(B, 2)``, one ``(B, 2)`` position per object, ``<name>_angle``
+    ``(B, 1)`` (unwrapped phase of a rotating object) and ``touch_<name>`` ``(B, 1)`` (1 when the hand is
+    within ``touch_radius`` of the object). Gaussian noise of the given std is added to the keys in
+    ``noise``. ``info`` holds the same keys without noise plus ``joints`` ``(B, J + 1, 2)``.
+
+    Args:
+        lengths: ``(J,)`` link lengths.
+        init_angles_deg: initial joint angles (degrees).
+        limits_deg: ``(J, 2)`` joint limits in degrees, or ``None`` for none.
+        dt: time between steps (velocities are per time unit).
+        objects: the scene.
+        touch_radius: distance at which the hand touches an object.
+        noise: ``{observation key: std}``.
+        batch_size: number of independent copies ``B``.
+    """
+
+    def __init__(
+        self,
+        lengths: Sequence[float],
+        init_angles_deg: Sequence[float],
+        *,
+        limits_deg: Sequence[Sequence[float]] | None = None,
+        dt: float = 1.0,
+        objects: Sequence[ObjectSpec] = (),
+        touch_radius: float = 40.0,
+        noise: dict[str, float] | None = None,
+        batch_size: int = 1,
+        device: torch.device | str | None = None,
+    ):
+        self.lengths = torch.as_tensor(lengths, dtype=torch.get_default_dtype(), device=device)
+        joints = self.lengths.shape[0]
+        if self.lengths.dim() != 1 or (self.lengths <= 0).any():
+            raise ValueError(f"arm: lengths must be a list of positive numbers, got {list(lengths)}")
+        if len(init_angles_deg) != joints:
+            raise ValueError(f"arm: init_angles_deg has {len(init_angles_deg)} entries for {joints} joints")
+        self.init = torch.deg2rad(torch.as_tensor(init_angles_deg, dtype=self.lengths.dtype, device=device))
+        lim = [[-math.inf, math.inf]] * joints if limits_deg is None else limits_deg
+        lim = torch.deg2rad(torch.as_tensor(lim, dtype=self.lengths.dtype, device=device))
+        if lim.shape != (joints, 2) or (lim[:, 0] >= lim[:, 1]).any():
+            raise ValueError(f"arm: limits_deg must be (J={joints}, 2) with min < max, got {limits_deg}")
+        self.lo, self.hi = lim[:, 0], lim[:, 1]
+        self.dt = dt
+        self.objects = MovingObjects(list(objects), batch_size, self.lengths.dtype, device)
+        self.touch_radius = touch_radius
+        self.noise = dict(noise or {})
+        self.batch_size = batch_size
+        self.generator = torch.Generator(device=self.lengths.device)
+        self.reset(0)
+
+    @property
+    def joints(self) -> int:
+        return self.lengths.shape[0]
+
+    def reset(self, seed: int | None = None) -> Observation:
+        if seed is not None:
+            self.generator.manual_seed(seed)
+        self.angles = self.init.expand(self.batch_size, self.joints).clone()
+        self.velocities = torch.zeros_like(self.angles)
+        self.objects.reset(self.generator)
+        return self._observe()[0]
+
+    def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]:
+        if action is None:
+            action = torch.zeros_like(self.angles)
+        check_tensor("arm action", action, (self.batch_size, self.joints))
+        new = torch.clamp(self.angles + self.dt * action.to(self.angles), self.lo, self.hi)
+        self.velocities = (new - self.angles) / self.dt
+        self.angles = new
+        self.objects.step()
+        return self._observe()
+
+    def _observe(self) -> tuple[Observation, Observation]:
+        joints = planar_forward_kinematics(self.angles, self.lengths)
+        hand = joints[:, -1]
+        info: Observation = {"joint_angles": self.angles, "joint_velocities": self.velocities, "hand": hand, "joints": joints}
+        for i, spec in enumerate(self.objects.specs):
+            pos = self.objects.position[:, i]
+            info[spec.name] = pos
+            info[f"{spec.name}_angle"] = self.objects.phase[:, i : i + 1]
+            info[f"touch_{spec.name}"] = ((hand - pos).norm(dim=-1, keepdim=True) < self.touch_radius).to(hand.dtype)
+        obs = dict(info)
+        for key, std in self.noise.items():
+            if key not in obs:
+                raise ValueError(f"arm: noise for unknown observation '{key}' (observations: {sorted(obs)})")
+            obs[key] = obs[key] + std * torch.randn(
+                obs[key].shape, generator=self.generator, dtype=hand.dtype, device=hand.device
+            )
+        self.last_observation = obs
+        return obs, info
+
+    _STATE = ("angles", "velocities")
+    _OBJECT_STATE = ("position", "vel", "phase")
+
+    def state_dict(self) -> dict:
+        """Everything that evolves, the generator's state included."""
+        state = {k: getattr(self, k).clone() for k in self._STATE}
+        state.update({f"objects.{k}": getattr(self.objects, k).clone() for k in self._OBJECT_STATE})
+        state["generator"] = self.generator.get_state()
+        state["last_observation"] = {k: v.clone() for k, v in self.last_observation.items()}
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        for k in self._STATE:
+            setattr(self, k, state[k].clone())
+        for k in self._OBJECT_STATE:
+            setattr(self.objects, k, state[f"objects.{k}"].clone())
+        self.generator.set_state(state["generator"])
+        self.last_observation = {k: v.clone() for k, v in state["last_observation"].items()}

@@ -1,0 +1,33 @@
+"""The plant protocol: the generative process, kept apart from the agent's generative model."""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import torch
+
+__all__ = ["Plant", "Observation"]
+
+Observation = dict[str, torch.Tensor]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A batched simulator, in the spirit of ``gymnasium.Env``.
+
+    ``reset(seed)`` returns the first observations; ``step(action)`` applies a ``(B, A)`` command and
+    returns ``(observations, info)`` (``None`` = no command), where ``info`` holds the noise-free ground truth. Each plant
+    owns its ``torch.Generator``: no global random state is read or written. ``state_dict``/``load_state_dict`` capture everything,
+    generator included, so that a checkpointed run resumes exactly.
+    """
+
+    batch_size: int
+    last_observation: Observation
+
+    def reset(self, seed: int | None = None) -> Observation: ...
+
+    def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]: ...
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...

@@ -1,0 +1,125 @@
+"""The one control loop of the library: agent and plant exchange observations and actions."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from .core.agent import Agent, StepOutput
+from .plants.base import Observation, Plant
+
+__all__ = ["Callback", "Recorder", "RolloutResult", "rollout"]
+
+log = logging.getLogger(__name__)
+#: runs longer than this show a tqdm progress bar unless ``progress`` says otherwise
+PROGRESS_MIN_STEPS = 500
+
+
+class Callback:
+    """Hooks called by :func:`rollout`; override what you need."""
+
+    def on_start(self, agent: Agent, plant: Plant, obs: Observation) -> None: ...
+
+    def on_step(self, t: int, out: StepOutput, obs: Observation, info: Observation, agent: Agent) -> None: ...
+
+    def on_end(self) -> None: ...
+
+
+class Recorder(Callback):
+    """Keeps, for every step, the free energy and its terms, the action, every belief and the plant's info.
+
+    After the run, :attr:`data` maps names to stacked CPU tensors ``(T, B, …)``: ``free_energy``,
+    ``term/<unit>/<term>``, ``action``, ``mu_x/<unit>``, ``mu_v/<unit>``, ``info/<key>``.
+    """
+
+    def __init__(self, keep_info: Sequence[str] | None = None):
+        self.keep_info = keep_info
+        self._rows: dict[str, list[torch.Tensor]] = {}
+        self.data: dict[str, torch.Tensor] = {}
+
+    def _add(self, key: str, value: torch.Tensor | None) -> None:
+        if value is not None:
+            self._rows.setdefault(key, []).append(value.detach().to("cpu", copy=True))
+
+    def on_start(self, agent, plant, obs):
+        self._rows.clear()
+
+    def on_step(self, t, out, obs, info, agent):
+        self._add("free_energy", out.free_energy)
+        for key, value in out.terms.items():
+            self._add(f"term/{key}", value)
+        self._add("action", out.action)
+        for name, (mu_x, mu_v) in agent.beliefs().items():
+            self._add(f"mu_x/{name}", mu_x)
+            self._add(f"mu_v/{name}", mu_v)
+        for key, value in info.items():
+            if self.keep_info is None or key in self.keep_info:
+                self._add(f"info/{key}", value)
+
+    def on_end(self):
+        self.data = {k: torch.stack(v) for k, v in self._rows.items()}
+
+
+@dataclass
+class RolloutResult:
+    steps: int
+    wall_s: float  #: the whole loop, callbacks included
+    compute_s: float  #: agent and plant steps only
+    last: StepOutput | None
+
+    @property
+    def ms_per_step(self) -> float:
+        """Agent and plant time per cycle (callbacks excluded), in milliseconds."""
+        return 1000.0 * self.compute_s / max(self.steps, 1)
+
+
+def rollout(
+    agent: Agent,
+    plant: Plant,
+    steps: int,
+    *,
+    seed: int | None = None,
+    callbacks: Sequence[Callback] = (),
+    progress: bool | None = None,
+    reset: bool = True,
+) -> RolloutResult:
+    """Run ``steps`` perception–action cycles.
+
+    Each cycle: the agent reads the current observations, updates its beliefs and action
+    (:meth:`Agent.step`), and the plant applies the action. With ``reset`` the plant is reset with
+    ``seed`` first (the agent is left as it is, so a checkpointed agent can continue).
+
+    Args:
+        progress: show a tqdm bar; ``None`` shows one for runs of at least ``PROGRESS_MIN_STEPS`` steps.
+
+    Returns:
+        the number of steps, the wall and compute times and the last step's output.
+    """
+    obs = plant.reset(seed) if reset else plant.last_observation
+    for cb in callbacks:
+        cb.on_start(agent, plant, obs)
+    show = steps >= PROGRESS_MIN_STEPS if progress is None else progress
+    iterator = range(steps)
+    if show:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(iterator, desc="rollout", unit="step", leave=False)
+    out = None
+    compute = 0.0
+    start = time.perf_counter()
+    for t in iterator:
+        tick = time.perf_counter()
+        out = agent.step(obs)
+        obs, info = plant.step(out.action)
+        compute += time.perf_counter() - tick
+        for cb in callbacks:
+            cb.on_step(t, out, obs, info, agent)
+    wall = time.perf_counter() - start
+    for cb in callbacks:
+        cb.on_end()
+    log.debug("rollout: %d steps in %.3f s", steps, wall)
+    return RolloutResult(steps, wall, compute, out)

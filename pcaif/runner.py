@@ -1,0 +1,92 @@
+"""Run a registered task and write its outputs (the run contract of DESIGN.md §4)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from .config import build_config, config_dir, load_yaml, to_dict
+from .logging import TensorBoardLogger, save_gif
+from .rollout import Recorder, rollout
+from .tasks import DEFAULT_TASK, get_task
+
+__all__ = ["run_task", "resolve_config"]
+
+log = logging.getLogger(__name__)
+GIF_FRAMES = 120  #: at most this many frames in a GIF
+
+
+@contextlib.contextmanager
+def default_dtype(name: str):
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(getattr(torch, name))
+    try:
+        yield
+    finally:
+        torch.set_default_dtype(previous)
+
+
+def resolve_config(task: str, overrides: Mapping[str, Any] | None = None):
+    """Dataclass defaults ← ``configs/<task>.yaml`` ← ``overrides``."""
+    cls = get_task(task)
+    path = config_dir() / f"{task}.yaml"
+    return build_config(cls.config_cls, load_yaml(path), dict(overrides or {}), source=f"task '{task}'")
+
+
+def run_task(
+    task: str | None = None,
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    gif: bool = False,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Run ``task`` (default: the flagship) and write ``config.yaml``, ``metrics.json``, ``tb/``, plots, GIF.
+
+    Returns:
+        the metrics written to ``metrics.json``.
+    """
+    name = task or DEFAULT_TASK
+    cfg = resolve_config(name, overrides)
+    out_dir = Path(out) if out else Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "config.yaml").write_text(yaml.safe_dump({"task": name, **to_dict(cfg)}, sort_keys=False))
+    started = time.perf_counter()
+    with default_dtype(cfg.dtype):
+        job = get_task(name)(cfg)
+        agent, plant = job.build()
+        agent.to(cfg.device)
+        recorder = Recorder()
+        board = TensorBoardLogger(out_dir / "tb", every=cfg.log_every, step_metrics=job.step_metrics)
+        result = rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder, board], progress=progress)
+        data = recorder.data
+        metrics: dict[str, Any] = {
+            "task": name,
+            "seed": cfg.seed,
+            "steps": cfg.steps,
+            "batch_size": cfg.batch_size,
+            "ms_per_step": result.ms_per_step,
+            "free_energy_final": float(result.last.free_energy.mean()),
+            **job.metrics(data),
+        }
+        board.log_final(metrics)
+        board.close()
+        plots = [str(p.name) for p in job.plot(data, out_dir)]
+        if gif:
+            stride = max(1, cfg.steps // GIF_FRAMES)
+            frames = [job.scene(data, t) for t in range(0, cfg.steps, stride)]
+            save_gif(frames, out_dir / f"{name}.gif", extent=job.extent)
+            plots.append(f"{name}.gif")
+    metrics["wall_s"] = time.perf_counter() - started
+    metrics["files"] = plots
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    log.info("%s: wrote %s", name, out_dir)
+    return metrics
