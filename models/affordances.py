@@ -244,7 +244,7 @@ class AffordancesTask(Task):
         mu = data["mu_x/arm"][t, 0, 0]  # (N, J)
         arms = [(data["info/joints"][t, 0], {"color": "tab:blue", "lw": 2})]
         for e, colour in ((0, "tab:cyan"), (1, "tab:red"), (2, "tab:gray")):
-            arms.append((planar_forward_kinematics(mu[e], lengths), {"color": colour, "ls": "--", "lw": 0.8}))
+            arms.append((planar_forward_kinematics(mu[e], lengths), {"color": colour, "linestyle": "--", "lw": 0.8}))
         r = self.cfg.touch_radius / 2
         objects = [(data["info/ball"][t, 0], "ball", r, "tab:red"), (data["info/square"][t, 0], "square", r, "tab:gray")]
         return {"arms": arms, "objects": objects, "text": f"t={t}"}

@@ -94,7 +94,7 @@ class ReachTask(Task):
         belief = planar_forward_kinematics(data["mu_x/arm"][t, 0, 0, :1], lengths)
         target = planar_forward_kinematics(torch.tensor([math.radians(self.cfg.rho_deg)]), lengths)[-1]
         return {
-            "arms": [(data["info/joints"][t, 0], {"color": "tab:blue"}), (belief, {"color": "tab:cyan", "ls": "--"})],
+            "arms": [(data["info/joints"][t, 0], {"color": "tab:blue"}), (belief, {"color": "tab:cyan", "linestyle": "--"})],
             "objects": [(target, "ball", 6.0, "tab:red")],
             "text": f"t={t}",
         }

@@ -17,7 +17,7 @@ def check_tensor(name: str, value: torch.Tensor, shape: Sequence[int | None]) ->
     """Raise ``ValueError`` unless ``value`` is a finite tensor of ``shape`` (``None`` = any size)."""
     if not isinstance(value, torch.Tensor):
         raise ValueError(f"{name}: expected a tensor, got {type(value).__name__}")
-    want = tuple("*" if s is None else s for s in shape)
+    want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
     if value.dim() != len(shape) or any(s is not None and s != v for s, v in zip(shape, value.shape, strict=False)):
         raise ValueError(f"{name}: expected shape {want}, got {tuple(value.shape)}")
     if not torch.isfinite(value).all():

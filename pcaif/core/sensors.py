@@ -46,6 +46,9 @@ class Sensor(nn.Module):
                 raise ValueError(f"sensor '{self.unit}/{self.modality}': observation '{key}' missing (got {sorted(obs)})")
             check_tensor(f"observation '{key}'", obs[key], (None,) * obs[key].dim())
         if len(self.sources) > 1:
+            shapes = {k: tuple(obs[k].shape) for k in self.sources}
+            if len(set(shapes.values())) > 1:
+                raise ValueError(f"sensor '{self.unit}/{self.modality}': its orders must have one shape, got {shapes}")
             return self.scale * torch.stack([obs[k] for k in self.sources], dim=1), None
         sample = self.scale * obs[self.sources[0]]
         if self.embed_orders == 1:

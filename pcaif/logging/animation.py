@@ -19,7 +19,7 @@ def draw_scene(ax, scene: dict[str, Any], extent: float) -> None:
     ax.set_xticks([])
     ax.set_yticks([])
     for joints, style in scene.get("arms", []):
-        ax.plot(joints[:, 0], joints[:, 1], "-o", markersize=3, **style)
+        ax.plot(joints[:, 0], joints[:, 1], **{"marker": "o", "markersize": 3, "linestyle": "-", **style})
     for xy, shape, size, colour in scene.get("objects", []):
         if shape == "square":
             ax.add_patch(Rectangle((xy[0] - size, xy[1] - size), 2 * size, 2 * size, color=colour, alpha=0.7))

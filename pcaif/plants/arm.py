@@ -78,7 +78,7 @@ class ArmWorld:
         self.angles = self.init.expand(self.batch_size, self.joints).clone()
         self.velocities = torch.zeros_like(self.angles)
         self.objects.reset(self.generator)
-        return self._observe()[0]
+        return self.observe()[0]
 
     def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]:
         if action is None:
@@ -88,9 +88,10 @@ class ArmWorld:
         self.velocities = (new - self.angles) / self.dt
         self.angles = new
         self.objects.step()
-        return self._observe()
+        return self.observe()
 
-    def _observe(self) -> tuple[Observation, Observation]:
+    def observe(self) -> tuple[Observation, Observation]:
+        """Observations and ground truth of the current state (noise is drawn from the generator)."""
         joints = planar_forward_kinematics(self.angles, self.lengths)
         hand = joints[:, -1]
         info: Observation = {"joint_angles": self.angles, "joint_velocities": self.velocities, "hand": hand, "joints": joints}

@@ -1,0 +1,22 @@
+"""Shared test helpers: one tolerance table and one ``assert_close``.
+
+Tolerances, and why:
+
+* ``EXACT`` (float64, 1e-10): two computations of the same closed form (autograd vs the paper's
+  hand-derived update) that differ only by floating-point rounding.
+* ``GRADCHECK`` (float64, eps 1e-6, atol 1e-5): finite differences, whose truncation error is O(eps²).
+* ``FLOAT32`` (1e-5): float32 results compared with a float32 recomputation of the same thing.
+"""
+
+from __future__ import annotations
+
+import torch
+
+EXACT = {"rtol": 1e-10, "atol": 1e-10}
+GRADCHECK = {"eps": 1e-6, "atol": 1e-5, "rtol": 1e-4}
+FLOAT32 = {"rtol": 1e-5, "atol": 1e-5}
+
+
+def assert_close(actual, expected, tol=EXACT, msg: str = "") -> None:
+    """``torch.testing.assert_close`` with the named tolerance."""
+    torch.testing.assert_close(actual, expected, rtol=tol["rtol"], atol=tol["atol"], msg=msg or None)

@@ -1,0 +1,128 @@
+"""Agent-level properties: batching, determinism, checkpoints, parameters vs beliefs, devices.
+
+Oracles: a batch of B agents must equal B separate runs (batch elements never interact); the same
+seed must give the same run; a run resumed from a checkpoint must equal the uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+
+import pytest
+import torch
+
+from pcaif import Precision, Recorder, rollout
+from pcaif.runner import default_dtype, resolve_config
+from pcaif.tasks import get_task
+from tests.common import FLOAT32, assert_close
+
+STEPS = 40
+
+
+def build(task: str, **overrides):
+    cfg = resolve_config(task, {"steps": STEPS, **overrides})
+    job = get_task(task)(cfg)
+    agent, plant = job.build()
+    return job, agent, plant
+
+
+def run(task: str, steps: int = STEPS, seed: int = 0, **overrides):
+    _, agent, plant = build(task, **overrides)
+    rec = Recorder()
+    rollout(agent, plant, steps, seed=seed, callbacks=[rec], progress=False)
+    return rec.data
+
+
+@pytest.mark.parametrize("task", ["reach", "track"])
+def test_batch_equals_separate_runs(task):
+    batch = run(task, batch_size=3)
+    single = run(task, batch_size=1)
+    for b in range(3):
+        for key in ("mu_x/arm", "action", "free_energy"):
+            assert_close(batch[key][:, b], single[key][:, 0], FLOAT32, msg=f"{task} {key} element {b}")
+
+
+def test_batch_equals_separate_runs_with_different_starts():
+    """Affordances with jittered objects: element b of a batch equals a batch-1 run from the same start."""
+    _, agent, plant = build("affordances", batch_size=3, start_jitter=30.0)
+    plant.reset(5)
+    starts = plant.objects.position.clone()  # (B, N, 2)
+    rec = Recorder()
+    rollout(agent, plant, STEPS, seed=5, callbacks=[rec], progress=False)
+    for b in range(3):
+        _, single_agent, single_plant = build("affordances", batch_size=1)
+        single_plant.reset(0)
+        single_plant.objects.position = starts[b : b + 1].clone()
+        single_plant.observe()
+        single = Recorder()
+        rollout(single_agent, single_plant, STEPS, callbacks=[single], progress=False, reset=False)
+        for key in ("mu_x/arm", "mu_v/arm", "action", "info/ball"):
+            assert_close(single.data[key][:, 0], rec.data[key][:, b], FLOAT32, msg=f"{key} element {b}")
+
+
+@pytest.mark.parametrize("task", ["reach", "affordances"])
+def test_same_seed_same_run(task):
+    extra = {"noise_proprio": 0.5}
+    a = run(task, seed=3, **extra)
+    b = run(task, seed=3, **extra)
+    c = run(task, seed=4, **extra)
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    assert not torch.equal(a["mu_x/arm"], c["mu_x/arm"])
+
+
+def test_checkpoint_resumes_bit_for_bit():
+    """Run 30 steps, checkpoint agent and plant, run 20 more; a restored copy gives the same 20 steps."""
+    _, agent, plant = build("affordances", noise_proprio=0.5)
+    rollout(agent, plant, 30, seed=1, progress=False)
+    buffer = io.BytesIO()
+    torch.save({"agent": agent.state_dict(), "plant": plant.state_dict()}, buffer)
+    rec_a = Recorder()
+    rollout(agent, plant, 20, callbacks=[rec_a], progress=False, reset=False)
+
+    _, agent2, plant2 = build("affordances", noise_proprio=0.5)
+    buffer.seek(0)
+    state = torch.load(buffer, weights_only=False)
+    agent2.load_state_dict(state["agent"])
+    plant2.load_state_dict(state["plant"])
+    rec_b = Recorder()
+    rollout(agent2, plant2, 20, callbacks=[rec_b], progress=False, reset=False)
+    for key in rec_a.data:
+        assert torch.equal(rec_a.data[key], rec_b.data[key]), key
+
+
+def test_parameters_are_learnables_and_beliefs_are_buffers():
+    _, agent, _ = build("affordances")
+    assert list(agent.parameters()) == []  # every precision and weight is fixed in this task
+    arm = agent.units["arm"]
+    arm.likelihoods["proprio"].precision = Precision(torch.ones(2, 3), learnable=True)
+    params = dict(agent.named_parameters())
+    assert list(params) == ["units.arm.likelihoods.proprio.precision.log_value"]
+    state = agent.state_dict()
+    assert "units.arm.mu_x" in state and "units.arm.mu_v" in state and "action" in state
+    assert all(not k.endswith("mu_x") for k in params)
+
+
+def test_learnable_precision_gets_gradient_from_free_energy():
+    _, agent, plant = build("reach")
+    arm = agent.units["arm"]
+    arm.dynamics_precision = Precision(2.0, learnable=True)
+    obs = plant.reset(0)
+    inputs, _ = agent.sensors.read(obs)
+    free_energy, _ = agent.free_energy(inputs)
+    free_energy.sum().backward()
+    grad = arm.dynamics_precision.log_value.grad
+    assert grad is not None and torch.isfinite(grad) and grad != 0
+
+
+def test_to_moves_the_whole_agent():
+    _, agent, _ = build("affordances")
+    moved = copy.deepcopy(agent).to(torch.float64)
+    assert all(t.dtype == torch.float64 for t in moved.state_dict().values() if t.is_floating_point())
+
+
+def test_float64_runs():
+    with default_dtype("float64"):
+        data = run("reach", steps=5)
+    assert data["mu_x/arm"].dtype == torch.float64

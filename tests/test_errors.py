@@ -1,0 +1,131 @@
+"""Bad input gets a clear error that names the field, raised before any state changes."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from pcaif import Agent, ConfigError, DivergenceError, Likelihood, ObjectSpec, Precision, Unit
+from pcaif.config import parse_overrides
+from pcaif.runner import resolve_config
+from pcaif.tasks import get_task
+
+
+def reach_agent(**overrides):
+    cfg = resolve_config("reach", overrides)
+    job = get_task("reach")(cfg)
+    return job.build()
+
+
+def snapshot(agent):
+    return {k: v.clone() for k, v in agent.state_dict().items()}
+
+
+def assert_unchanged(agent, before):
+    after = agent.state_dict()
+    assert before.keys() == after.keys()
+    for key, value in before.items():
+        assert torch.equal(value, after[key]), key
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), [1.0, 0.0]])
+def test_non_positive_precision(value):
+    with pytest.raises(ValueError, match="arm/proprio: precisions must be finite and > 0"):
+        Precision(value, name="arm/proprio")
+
+
+def test_precision_that_does_not_broadcast():
+    unit = Unit("arm", (3,), likelihoods={"p": Likelihood(lambda x, v: x, Precision(torch.ones(2), name="arm/p"))})
+    agent = Agent([unit], dt=0.1)
+    with pytest.raises(ValueError, match=r"arm/p: precision of shape \(2,\) does not broadcast"):
+        agent.step(inputs={"arm": {"p": torch.zeros(1, 1, 3)}})
+
+
+def test_wrong_observation_shape_leaves_agent_unchanged():
+    agent, plant = reach_agent()
+    obs = plant.reset(0)
+    agent.step(obs)
+    before = snapshot(agent)
+    bad = dict(obs, joint_angles=torch.zeros(1, 2), joint_velocities=torch.zeros(1, 2))
+    with pytest.raises(ValueError, match=r"modality 'proprio': observation shape \(1, 2, 2\) does not match the prediction \(1, 2, 1\)"):
+        agent.step(bad)
+    assert_unchanged(agent, before)
+    with pytest.raises(ValueError, match=r"sensor 'arm/proprio': its orders must have one shape"):
+        agent.step(dict(obs, joint_angles=torch.zeros(1, 2)))
+    assert_unchanged(agent, before)
+
+
+def test_wrong_batch_size_is_named():
+    agent, plant = reach_agent()
+    obs = plant.reset(0)
+    bad = dict(obs, joint_angles=torch.zeros(4, 1), joint_velocities=torch.zeros(4, 1))
+    with pytest.raises(ValueError, match=r"unit 'arm', input 'proprio': expected shape \(1, \*, \*\), got \(4, 2, 1\)"):
+        agent.step(bad)
+
+
+def test_nan_observation_leaves_agent_unchanged():
+    agent, plant = reach_agent()
+    obs = plant.reset(0)
+    before = snapshot(agent)
+    with pytest.raises(ValueError, match="observation 'joint_angles': contains NaN or Inf"):
+        agent.step(dict(obs, joint_angles=torch.full((1, 1), math.nan)))
+    assert_unchanged(agent, before)
+
+
+def test_missing_observation():
+    agent, plant = reach_agent()
+    obs = plant.reset(0)
+    del obs["joint_velocities"]
+    with pytest.raises(ValueError, match="observation 'joint_velocities' missing"):
+        agent.step(obs)
+
+
+def test_diverging_dt_names_the_unit_and_leaves_agent_unchanged():
+    agent, plant = reach_agent(dt=50.0, dt_action=0.1)
+    obs = plant.reset(0)
+    with pytest.raises(DivergenceError) as info:
+        for _ in range(100):
+            before = snapshot(agent)
+            out = agent.step(obs)
+            obs, _ = plant.step(out.action)
+    assert "unit 'arm'" in str(info.value) and "smaller dt" in str(info.value)
+    assert_unchanged(agent, before)
+
+
+def test_unknown_config_key_lists_valid_keys():
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['rho'\]; valid keys: steps, seed, .*rho_deg"):
+        resolve_config("reach", {"rho": 1.0})
+
+
+def test_bad_config_value_type_and_range():
+    with pytest.raises(ConfigError, match="rho_deg: expected float, got 'abc'"):
+        resolve_config("reach", {"rho_deg": "abc"})
+    with pytest.raises(ConfigError, match="dt must be > 0"):
+        resolve_config("reach", {"dt": -1})
+    with pytest.raises(ConfigError, match="--set expects key=value"):
+        parse_overrides(["dt"])
+
+
+def test_unknown_task():
+    with pytest.raises(KeyError, match="unknown task 'nope'; tasks: affordances, reach, track"):
+        get_task("nope")
+
+
+def test_bad_plant_action_and_object():
+    _, plant = reach_agent()
+    plant.reset(0)
+    with pytest.raises(ValueError, match=r"arm action: expected shape \(1, 1\), got \(1, 3\)"):
+        plant.step(torch.zeros(1, 3))
+    with pytest.raises(ValueError, match="object 'x': motion must be one of"):
+        ObjectSpec("x", motion="zigzag")
+
+
+def test_unit_construction_errors():
+    with pytest.raises(ValueError, match="unit 'u': dynamics need orders >= 2"):
+        Unit("u", (1,), orders=1, dynamics=lambda x, v: x, dynamics_precision=Precision(1.0))
+    with pytest.raises(ValueError, match=r"unit 'u': init_state of shape \(2,\) does not fit \(3,\)"):
+        Unit("u", (3,), init_state=torch.zeros(2))
+    with pytest.raises(ValueError, match="unit names must be unique"):
+        Agent([Unit("u", (1,)), Unit("u", (1,))], dt=0.1)

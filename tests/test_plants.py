@@ -1,0 +1,72 @@
+"""Plants and sensors against analytic oracles: forward kinematics, object motion, embeddings."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from pcaif import ArmWorld, ObjectSpec, Sensor, planar_forward_kinematics
+from tests.common import EXACT, FLOAT32, assert_close
+
+
+def test_forward_kinematics_matches_trigonometry():
+    g = torch.Generator().manual_seed(0)
+    angles = torch.rand(5, 3, generator=g, dtype=torch.float64) * 2 - 1
+    lengths = torch.tensor([3.0, 2.0, 1.0], dtype=torch.float64)
+    joints = planar_forward_kinematics(angles, lengths)
+    a1, a2, a3 = angles.unbind(-1)
+    hand_x = 3 * torch.cos(a1) + 2 * torch.cos(a1 + a2) + torch.cos(a1 + a2 + a3)
+    hand_y = 3 * torch.sin(a1) + 2 * torch.sin(a1 + a2) + torch.sin(a1 + a2 + a3)
+    assert joints.shape == (5, 4, 2)
+    assert_close(joints[:, 0], torch.zeros(5, 2, dtype=torch.float64), EXACT)
+    assert_close(joints[:, 1], 3 * torch.stack([torch.cos(a1), torch.sin(a1)], -1), EXACT)
+    assert_close(joints[:, -1], torch.stack([hand_x, hand_y], -1), EXACT)
+
+
+def test_velocity_control_and_joint_limits():
+    plant = ArmWorld([1.0, 1.0], [0.0, 0.0], limits_deg=[[-10, 10], [-90, 90]], dt=0.5)
+    plant.reset(0)
+    obs, _ = plant.step(torch.tensor([[1.0, 1.0]]))
+    assert_close(obs["joint_angles"], torch.tensor([[math.radians(10), 0.5]]), FLOAT32)  # joint 1 clipped
+    assert_close(obs["joint_velocities"], torch.tensor([[math.radians(10) / 0.5, 1.0]]), FLOAT32)
+
+
+def test_objects_move_bounce_rotate_and_touch():
+    specs = [
+        ObjectSpec("ball", motion="linear", start=[0.0, 0.0], velocity=[2.0, 0.0], bounds=[-5.0, -5.0, 5.0, 5.0]),
+        ObjectSpec("target", motion="rotating", radius=2.0, phase_deg=90.0, angular_speed_deg=90.0),
+    ]
+    plant = ArmWorld([1.0], [0.0], objects=specs, touch_radius=0.5)
+    plant.reset(0)
+    xs = [plant.step(None)[1]["ball"][0, 0].item() for _ in range(4)]
+    assert xs == [2.0, 4.0, 4.0, 2.0]  # 6 reflects at 5 to 4, then moves back
+    info = plant.step(None)[1]
+    # phase 90 + 5 * 90 = 540 deg: the target sits at angle 180 deg, radius 2
+    assert_close(info["target"], torch.tensor([[-2.0, 0.0]]), FLOAT32)
+    assert_close(info["target_angle"], torch.tensor([[math.radians(540)]]), FLOAT32)
+    plant.objects.position[:, 0] = torch.tensor([1.2, 0.0])
+    assert plant.observe()[1]["touch_ball"].item() == 1.0
+
+
+def test_noise_is_seeded_and_private():
+    plant = ArmWorld([1.0], [0.0], noise={"joint_angles": 0.1})
+    torch.manual_seed(123)
+    a = plant.reset(7)["joint_angles"]
+    torch.manual_seed(999)
+    b = plant.reset(7)["joint_angles"]
+    assert torch.equal(a, b) and a.abs().item() > 0
+
+
+def test_sensor_embeds_finite_differences():
+    sensor = Sensor("o", "u", "m", orders=3, dt=0.5)
+    values = [torch.tensor([[t**2]], dtype=torch.float64) for t in (0.0, 1.0, 2.0, 3.0)]
+    outs = []
+    for v in values:
+        out, history = sensor.read({"o": v})
+        sensor.commit(history)
+        outs.append(out)
+    # samples of t² every 0.5 time units: first difference (9 - 4) / 0.5, second (9 - 2*4 + 1) / 0.25
+    assert_close(outs[-1][0, :, 0], torch.tensor([9.0, 10.0, 8.0], dtype=torch.float64), EXACT)
+    assert_close(outs[0][0, :, 0], torch.tensor([0.0, 0.0, 0.0], dtype=torch.float64), EXACT)
+    assert_close(outs[1][0, :, 0], torch.tensor([1.0, 2.0, 0.0], dtype=torch.float64), EXACT)
