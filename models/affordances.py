@@ -37,16 +37,16 @@ from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure,
 OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states
 
 
-class HandPosition(nn.Module):
-    """``g_v``: the hand position of one entity's configuration, divided by ``scale``: ``(B, 2)``."""
+class HandPositions(nn.Module):
+    """``g_v``: the hand position of every entity's configuration, divided by ``scale``: ``(B, N, 2)``."""
 
-    def __init__(self, lengths: torch.Tensor, entity: int, scale: float):
+    def __init__(self, lengths: torch.Tensor, scale: float):
         super().__init__()
         self.register_buffer("lengths", torch.as_tensor(lengths))
-        self.entity, self.scale = entity, scale
+        self.scale = scale
 
     def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
-        return planar_forward_kinematics(x[:, self.entity], self.lengths)[:, -1] / self.scale
+        return planar_forward_kinematics(x, self.lengths)[..., -1, :] / self.scale
 
 
 class Latch(nn.Module):
@@ -136,10 +136,9 @@ class AffordancesTask(Task):
         lengths = torch.tensor(cfg.lengths)
         scale = float(lengths.sum())
         proprio, proprio_sensor, action_map = proprio_pathway(cfg, "arm", joints)
-        visual = {"hand": HandPosition(lengths, 0, scale)}
-        visual.update({name: HandPosition(lengths, i + 1, scale) for i, name in enumerate(OBJECTS)})
-        likelihoods = {"proprio": proprio}
-        likelihoods.update({k: Likelihood(g, Precision(cfg.pi_visual, name=f"arm/{k}")) for k, g in visual.items()})
+        # one visual modality with an entity axis: the hand (entity 0) and the objects
+        vision = Likelihood(HandPositions(lengths, scale), Precision(cfg.pi_visual, name="arm/vision"))
+        likelihoods = {"proprio": proprio, "vision": vision}
         init = torch.deg2rad(torch.tensor(cfg.arm_init_deg)).expand(entities, joints)
 
         def cause_prior(beliefs):
@@ -170,8 +169,11 @@ class AffordancesTask(Task):
             likelihoods={"touch": Likelihood(lambda x, v: x, Precision(cfg.pi_touch, name="touch/touch"), linear=True)},
             batch_size=cfg.batch_size,
         )
-        sensors = [proprio_sensor, Sensor("hand", "arm", "hand", scale=1 / scale), Sensor("touch_ball", "touch", "touch")]
-        sensors += [Sensor(name, "arm", name, scale=1 / scale) for name in OBJECTS]
+        sensors = [
+            proprio_sensor,
+            Sensor(["hand", *OBJECTS], "arm", "vision", scale=1 / scale, stack=True),
+            Sensor("touch_ball", "touch", "touch"),
+        ]
         agent = Agent([arm, touch], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.dt_action)
         objects = [
             ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=cfg.touch_radius / 2),

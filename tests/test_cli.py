@@ -20,7 +20,10 @@ def test_list(capsys):
 
 def test_run_writes_the_contract(tmp_path):
     out = tmp_path / "run"
-    assert main(["run", "reach", "--steps", "12", "--seed", "3", "--out", str(out), "--set", "rho_deg=90", "--gif", "--no-progress"]) == 0
+    assert (
+        main(["run", "reach", "--steps", "12", "--seed", "3", "--out", str(out), "--set", "rho_deg=90", "--gif", "--no-progress"])
+        == 0
+    )
     cfg = yaml.safe_load((out / "config.yaml").read_text())
     assert cfg["task"] == "reach" and cfg["steps"] == 12 and cfg["seed"] == 3 and cfg["rho_deg"] == 90.0
     metrics = json.loads((out / "metrics.json").read_text())

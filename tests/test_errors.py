@@ -49,10 +49,12 @@ def test_wrong_observation_shape_leaves_agent_unchanged():
     agent.step(obs)
     before = snapshot(agent)
     bad = dict(obs, joint_angles=torch.zeros(1, 2), joint_velocities=torch.zeros(1, 2))
-    with pytest.raises(ValueError, match=r"modality 'proprio': observation shape \(1, 2, 2\) does not match the prediction \(1, 2, 1\)"):
+    with pytest.raises(
+        ValueError, match=r"modality 'proprio': observation shape \(1, 2, 2\) does not match the prediction \(1, 2, 1\)"
+    ):
         agent.step(bad)
     assert_unchanged(agent, before)
-    with pytest.raises(ValueError, match=r"sensor 'arm/proprio': its orders must have one shape"):
+    with pytest.raises(ValueError, match=r"sensor 'arm/proprio': its sources must have one shape"):
         agent.step(dict(obs, joint_angles=torch.zeros(1, 2)))
     assert_unchanged(agent, before)
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 import pytest
 
 from pcaif.config import config_dir
-from pcaif.runner import resolve_config
 from pcaif.rollout import Recorder, rollout
+from pcaif.runner import resolve_config
 from pcaif.tasks import get_task, list_tasks
 
 

@@ -7,6 +7,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from .precision import as_float_tensor
+
 __all__ = ["ActionMap", "LinearActionMap"]
 
 
@@ -42,7 +44,7 @@ class LinearActionMap(ActionMap):
 
     def __init__(self, unit: str, modality: str, action_dim: int, jacobian: Sequence[float | torch.Tensor]):
         super().__init__(unit, modality, action_dim)
-        mats = [torch.as_tensor(j, dtype=torch.get_default_dtype()) for j in jacobian]
+        mats = [as_float_tensor(j) for j in jacobian]
         if any(m.dim() not in (0, 2) for m in mats):
             raise ValueError(f"action map '{unit}/{modality}': each jacobian entry must be a scalar or (O, A) matrix")
         self.scalar = all(m.dim() == 0 for m in mats)

@@ -73,7 +73,7 @@ class Agent(nn.Module):
             raise ValueError(f"agent: action map refers to unknown unit '{action_map.unit}'")
         self.register_buffer("action", None)
         self.register_buffer("t", torch.zeros((), dtype=torch.long))
-        self.reset()
+        self._reset_action()
 
     @property
     def batch_size(self) -> int:
@@ -85,6 +85,9 @@ class Agent(nn.Module):
             unit.reset(batch_size)
         self.sensors.reset()
         self.t.zero_()
+        self._reset_action()
+
+    def _reset_action(self) -> None:
         if self.action_map is not None:
             ref = next(iter(self.units.values())).mu_x
             self.action = ref.new_zeros(self.batch_size, self.action_map.action_dim)
@@ -125,10 +128,11 @@ class Agent(nn.Module):
         terms = self.energy_terms(inputs, beliefs)
         return torch.stack(list(terms.values())).sum(0), terms
 
-    def check_inputs(self, inputs: Inputs) -> None:
+    def check_inputs(self, inputs: Inputs, finite: bool = True) -> None:
+        """Batch sizes (and finiteness) of every input; unknown units are reported by :meth:`energy_terms`."""
         for name, unit_inputs in inputs.items():
             if name in self.units:
-                self.units[name].check_inputs(unit_inputs)
+                self.units[name].check_inputs(unit_inputs, finite)
 
     # ------------------------------------------------------------------ update
     def update(self, inputs: Inputs, beliefs: Beliefs | None = None, action: torch.Tensor | None = None):
@@ -178,9 +182,10 @@ class Agent(nn.Module):
             DivergenceError: the update produced NaN/Inf; the agent is unchanged.
         """
         sensed, pending = self.sensors.read(obs) if obs is not None else ({}, [])
+        self.check_inputs(sensed, finite=False)  # the sensors checked the plant's values
+        self.check_inputs(inputs or {})
         for name, extra in (inputs or {}).items():
             sensed.setdefault(name, {}).update(extra)
-        self.check_inputs(sensed)
         new_beliefs, new_action, free_energy, terms = self.update(sensed)
         self._check_finite(new_beliefs, new_action)
         self.set_beliefs(new_beliefs)

@@ -13,12 +13,17 @@ class DivergenceError(RuntimeError):
     """A belief update produced NaN or Inf; the agent's state was left as it was before the step."""
 
 
-def check_tensor(name: str, value: torch.Tensor, shape: Sequence[int | None]) -> None:
-    """Raise ``ValueError`` unless ``value`` is a finite tensor of ``shape`` (``None`` = any size)."""
+def check_tensor(name: str, value: torch.Tensor, shape: Sequence[int | None] | None = None, finite: bool = True) -> None:
+    """Raise ``ValueError`` unless ``value`` is a (finite) tensor of ``shape`` (``None`` = any size)."""
     if not isinstance(value, torch.Tensor):
         raise ValueError(f"{name}: expected a tensor, got {type(value).__name__}")
+    if shape is not None:
+        _check_shape(name, value, shape)
+    if finite and not torch.isfinite(value).all():
+        raise ValueError(f"{name}: contains NaN or Inf")
+
+
+def _check_shape(name: str, value: torch.Tensor, shape: Sequence[int | None]) -> None:
     want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
     if value.dim() != len(shape) or any(s is not None and s != v for s, v in zip(shape, value.shape, strict=False)):
         raise ValueError(f"{name}: expected shape {want}, got {tuple(value.shape)}")
-    if not torch.isfinite(value).all():
-        raise ValueError(f"{name}: contains NaN or Inf")

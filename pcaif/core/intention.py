@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from .precision import as_float_tensor
+
 __all__ = ["Intentions", "Attractor"]
 
 
@@ -69,7 +71,7 @@ class Attractor(nn.Module):
 
     def __init__(self, target: torch.Tensor | float | None = None, gain: float = 1.0):
         super().__init__()
-        self.register_buffer("target", None if target is None else torch.as_tensor(target, dtype=torch.get_default_dtype()))
+        self.register_buffer("target", None if target is None else as_float_tensor(target))
         self.gain = gain
 
     def forward(self, x: torch.Tensor, v: torch.Tensor | None) -> torch.Tensor:

@@ -5,7 +5,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["Precision", "gaussian_energy"]
+__all__ = ["Precision", "gaussian_energy", "as_float_tensor"]
+
+
+def as_float_tensor(value) -> torch.Tensor:
+    """A floating tensor: tensors keep their floating dtype, numbers and lists get the default dtype."""
+    if isinstance(value, torch.Tensor) and value.is_floating_point():
+        return value
+    return torch.as_tensor(value, dtype=torch.get_default_dtype())
 
 
 def gaussian_energy(eps: torch.Tensor, precision: torch.Tensor) -> torch.Tensor:
@@ -20,9 +27,9 @@ def gaussian_energy(eps: torch.Tensor, precision: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(B,)`` energies.
     """
-    pi = precision.expand(eps.shape[1:])
-    quad = 0.5 * (pi * eps.square()).flatten(1).sum(1)
-    return quad - 0.5 * torch.log(pi).sum()
+    quad = 0.5 * (precision * eps.square()).flatten(1).sum(1)
+    count = eps[0].numel() // max(precision.numel(), 1)  # entries that share each precision value
+    return quad - 0.5 * count * torch.log(precision).sum()
 
 
 class Precision(nn.Module):
@@ -43,7 +50,7 @@ class Precision(nn.Module):
 
     def __init__(self, value: float | torch.Tensor, learnable: bool = False, name: str = "precision"):
         super().__init__()
-        value = torch.as_tensor(value, dtype=torch.get_default_dtype())
+        value = as_float_tensor(value)
         if not torch.isfinite(value).all() or (value <= 0).any():
             raise ValueError(
                 f"{name}: precisions must be finite and > 0, got {value.tolist()} "
@@ -51,6 +58,8 @@ class Precision(nn.Module):
             )
         self.name = name
         self.learnable = learnable
+        self._checked: set[torch.Size] = set()  # error shapes already known to fit
+        self._checked: set[torch.Size] = set()  # error shapes already known to fit
         log_value = value.log()
         if learnable:
             self.log_value = nn.Parameter(log_value)
@@ -65,18 +74,21 @@ class Precision(nn.Module):
     def energy(self, eps: torch.Tensor) -> torch.Tensor:
         """``½ εᵀΠε − ½ log|Π|`` per batch element; ``eps`` is ``(B, *E)``."""
         pi = self.value
-        try:
-            torch.broadcast_shapes(pi.shape, eps.shape[1:])
-        except RuntimeError:
-            raise ValueError(
-                f"{self.name}: precision of shape {tuple(pi.shape)} does not broadcast to errors of "
-                f"shape {tuple(eps.shape[1:])} (batch dimension excluded)"
-            ) from None
-        if torch.broadcast_shapes(pi.shape, eps.shape[1:]) != eps.shape[1:]:
-            raise ValueError(
-                f"{self.name}: precision of shape {tuple(pi.shape)} is larger than the errors it weights {tuple(eps.shape[1:])}"
-            )
+        if eps.shape[1:] not in self._checked:
+            self._check_shape(pi.shape, eps.shape[1:])
+            self._checked.add(eps.shape[1:])
         return gaussian_energy(eps, pi)
+
+    def _check_shape(self, shape: torch.Size, error_shape: torch.Size) -> None:
+        try:
+            fits = torch.broadcast_shapes(shape, error_shape) == error_shape
+        except RuntimeError:
+            fits = False
+        if not fits:
+            raise ValueError(
+                f"{self.name}: precision of shape {tuple(shape)} does not broadcast to errors of "
+                f"shape {tuple(error_shape)} (batch dimension excluded)"
+            )
 
     def extra_repr(self) -> str:
         return f"name={self.name!r}, shape={tuple(self.log_value.shape)}, learnable={self.learnable}"

@@ -17,24 +17,36 @@ class Sensor(nn.Module):
 
     Args:
         source: a key of the plant's observation dict, or a list of keys that are the successive
-            temporal orders (e.g. ``["joint_angles", "joint_velocities"]``).
+            temporal orders (e.g. ``["joint_angles", "joint_velocities"]``), or, with ``stack``, the
+            entities of one modality (e.g. ``["hand", "ball", "square"]`` → ``(B, 1, 3, 2)``).
         unit: receiving unit; modality: its likelihood.
         orders: with a single ``source``, the number of orders to embed: order ``k`` is the ``k``-th
             backward difference of the last samples divided by ``dtᵏ`` (zero until enough samples arrived).
         dt: time between samples, in the agent's time units.
         scale: factor applied to the samples (a change of units at the sensory edge).
+        stack: the sources are entities stacked on a new axis after the order axis, not orders.
     """
 
     def __init__(
-        self, source: str | Sequence[str], unit: str, modality: str, orders: int = 1, dt: float = 1.0, scale: float = 1.0
+        self,
+        source: str | Sequence[str],
+        unit: str,
+        modality: str,
+        orders: int = 1,
+        dt: float = 1.0,
+        scale: float = 1.0,
+        stack: bool = False,
     ):
         super().__init__()
         self.scale = scale
         self.sources = [source] if isinstance(source, str) else list(source)
-        if len(self.sources) > 1 and orders not in (1, len(self.sources)):
+        self.stack = stack
+        as_orders = len(self.sources) > 1 and not stack
+        if as_orders and orders not in (1, len(self.sources)):
             raise ValueError(f"sensor '{unit}/{modality}': orders={orders} but {len(self.sources)} sources")
         self.unit, self.modality = unit, modality
-        self.embed_orders = orders if len(self.sources) == 1 else 1
+        self.embed_orders = 1 if as_orders else orders
+
         self.dt = dt
         self.register_buffer("history", None)  # (B, orders, *O), newest sample first
         self.register_buffer("count", torch.zeros((), dtype=torch.long))
@@ -44,13 +56,17 @@ class Sensor(nn.Module):
         for key in self.sources:
             if key not in obs:
                 raise ValueError(f"sensor '{self.unit}/{self.modality}': observation '{key}' missing (got {sorted(obs)})")
-            check_tensor(f"observation '{key}'", obs[key], (None,) * obs[key].dim())
+            check_tensor(f"observation '{key}'", obs[key])
         if len(self.sources) > 1:
             shapes = {k: tuple(obs[k].shape) for k in self.sources}
             if len(set(shapes.values())) > 1:
-                raise ValueError(f"sensor '{self.unit}/{self.modality}': its orders must have one shape, got {shapes}")
-            return self.scale * torch.stack([obs[k] for k in self.sources], dim=1), None
-        sample = self.scale * obs[self.sources[0]]
+                raise ValueError(f"sensor '{self.unit}/{self.modality}': its sources must have one shape, got {shapes}")
+            stacked = self.scale * torch.stack([obs[k] for k in self.sources], dim=1)
+            if not self.stack:
+                return stacked, None
+            sample = stacked
+        else:
+            sample = self.scale * obs[self.sources[0]]
         if self.embed_orders == 1:
             return sample.unsqueeze(1), None
         if self.history is None or self.history.shape[0] != sample.shape[0] or self.count == 0:

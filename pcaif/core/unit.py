@@ -10,7 +10,7 @@ from torch.func import jvp
 
 from .errors import check_tensor
 from .generalized import shift_by
-from .precision import Precision
+from .precision import Precision, as_float_tensor
 
 __all__ = ["Unit", "Likelihood", "Prior", "Beliefs", "generalized_prediction"]
 
@@ -164,7 +164,7 @@ class Unit(nn.Module):
         self.reset(batch_size)
 
     def _initial(self, value, shape, field):
-        value = torch.zeros(shape) if value is None else torch.as_tensor(value, dtype=torch.get_default_dtype())
+        value = torch.zeros(shape) if value is None else as_float_tensor(value)
         try:
             return value.expand(shape).clone()
         except RuntimeError:
@@ -254,7 +254,9 @@ class Unit(nn.Module):
             )
         return obs - pred
 
-    def check_inputs(self, inputs: Mapping[str, torch.Tensor]) -> None:
-        """Raise ``ValueError`` naming the field if an input has the wrong batch size or is not finite."""
+    def check_inputs(self, inputs: Mapping[str, torch.Tensor], finite: bool = True) -> None:
+        """Raise ``ValueError`` naming the field if an input has the wrong batch size (or is not finite)."""
         for key, value in inputs.items():
-            check_tensor(f"unit '{self.name}', input '{key}'", value, (self.batch_size,) + (None,) * (value.dim() - 1))
+            name = f"unit '{self.name}', input '{key}'"
+            check_tensor(name, value, None, finite=False)
+            check_tensor(name, value, (self.batch_size,) + (None,) * (value.dim() - 1), finite=finite)
