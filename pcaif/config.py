@@ -32,6 +32,7 @@ class TaskConfig:
         log_every: steps between TensorBoard scalars.
         device: torch device.
         dtype: ``float32`` or ``float64``.
+        compile: use the ``torch.compile``-d update (:meth:`pcaif.Agent.compile_update`).
     """
 
     steps: int = 300
@@ -41,6 +42,7 @@ class TaskConfig:
     log_every: int = 1
     device: str = "cpu"
     dtype: str = "float32"
+    compile: bool = False
 
     def validate(self) -> None:
         """Check values; tasks extend this. Raises :class:`ConfigError` naming the field."""

@@ -64,6 +64,9 @@ def run_task(
         job = get_task(name)(cfg)
         agent, plant = job.build()
         agent.to(cfg.device)
+        if cfg.compile:
+            agent.compile_update()
+
         recorder = Recorder()
         board = TensorBoardLogger(out_dir / "tb", every=cfg.log_every, step_metrics=job.step_metrics)
         result = rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder, board], progress=progress)

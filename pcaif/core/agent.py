@@ -73,6 +73,8 @@ class Agent(nn.Module):
             raise ValueError(f"agent: action map refers to unknown unit '{action_map.unit}'")
         self.register_buffer("action", None)
         self.register_buffer("t", torch.zeros((), dtype=torch.long))
+        self._compiled = None
+
         self._reset_action()
 
     @property
@@ -143,22 +145,63 @@ class Agent(nn.Module):
         """
         beliefs = self.beliefs() if beliefs is None else beliefs
         action = self.action if action is None else action
+        if self._compiled is not None:
+            return self._compiled(beliefs, inputs, action)
+        return self._eager_update(beliefs, inputs, action)
+
+    def compile_update(self, **compile_kwargs) -> Agent:
+        """Use a ``torch.compile``-d, ``torch.func``-differentiated :meth:`update` from now on.
+
+        The same equations as the eager path (one gradient of the summed free energy), written as a
+        pure function of ``(beliefs, inputs, action)``. The first steps pay the compilation (seconds);
+        afterwards a step costs a fraction of the eager one at small batch sizes. Returns ``self``.
+        """
+        self._compiled = torch.compile(self._functional_update, **compile_kwargs)
+        return self
+
+    def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:
+        am = self.action_map
+        return None if am is None else inputs[am.unit][am.modality]
+
+    def _with_proprio_obs(self, inputs: Inputs, obs_p: torch.Tensor | None) -> dict:
+        inputs = {n: dict(d) for n, d in inputs.items()}
+        if obs_p is not None:
+            inputs[self.action_map.unit][self.action_map.modality] = obs_p
+        return inputs
+
+    def _eager_update(self, beliefs: Beliefs, inputs: Inputs, action):
         leaves = {
             n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_()) for n, (x, v) in beliefs.items()
         }
-        inputs = {n: dict(d) for n, d in inputs.items()}
-        obs_p = None
-        if self.action_map is not None:
-            am = self.action_map
-            obs_p = inputs[am.unit][am.modality].detach().requires_grad_()
-            inputs[am.unit][am.modality] = obs_p
+        obs_p = self._proprio_obs(inputs)
+        obs_p = None if obs_p is None else obs_p.detach().requires_grad_()
         with torch.enable_grad():
-            free_energy, terms = self.free_energy(inputs, leaves)
+            free_energy, terms = self.free_energy(self._with_proprio_obs(inputs, obs_p), leaves)
             wrt = [t for pair in leaves.values() for t in pair if t is not None]
             wrt += [obs_p] if obs_p is not None else []
             grads = list(torch.autograd.grad(free_energy.sum(), wrt, allow_unused=True))
+        return self._integrate(leaves, grads, obs_p, action, free_energy, terms)
+
+    def _functional_update(self, beliefs: Beliefs, inputs: Inputs, action):
+        names = list(beliefs)
+        flat = [t for pair in beliefs.values() for t in pair if t is not None]
+        has_v = [beliefs[n][1] is not None for n in names]
+
+        def total(flat, obs_p):
+            it = iter(flat)
+            rebuilt = {n: (next(it), next(it) if hv else None) for n, hv in zip(names, has_v, strict=True)}
+            free_energy, terms = self.free_energy(self._with_proprio_obs(inputs, obs_p), rebuilt)
+            return free_energy.sum(), (free_energy, terms)
+
+        obs_p = self._proprio_obs(inputs)
+        argnums = (0,) if obs_p is None else (0, 1)
+        grads, (free_energy, terms) = torch.func.grad(total, argnums=argnums, has_aux=True)(flat, obs_p)
+        grads = list(grads[0]) + list(grads[1:])
+        return self._integrate(beliefs, grads, obs_p, action, free_energy, terms)
+
+    def _integrate(self, beliefs: Beliefs, grads: list, obs_p, action, free_energy, terms):
         new_beliefs = {}
-        for name, (mu_x, mu_v) in leaves.items():
+        for name, (mu_x, mu_v) in beliefs.items():
             new_x = self._descend(mu_x, grads.pop(0), self.dt)
             new_v = None if mu_v is None else self._descend(mu_v, grads.pop(0), self.dt * self.units[name].cause_rate)
             new_beliefs[name] = (new_x, new_v)

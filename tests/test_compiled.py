@@ -1,0 +1,43 @@
+"""The functional (``torch.func``) and compiled updates equal the eager autograd update.
+
+Oracle: the eager path, in float64, where the three paths differ only by rounding.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from pcaif import Recorder, rollout
+from pcaif.runner import default_dtype, resolve_config
+from pcaif.tasks import get_task
+from tests.common import assert_close
+
+TOL = {"rtol": 1e-9, "atol": 1e-9}  # float64; op order differs between the paths
+
+
+def trajectories(task: str, steps: int, mode: str):
+    with default_dtype("float64"):
+        cfg = resolve_config(task, {"batch_size": 2, "dtype": "float64"})
+        agent, plant = get_task(task)(cfg).build()
+        if mode == "functional":
+            agent._compiled = agent._functional_update  # the pure function, not compiled
+        elif mode == "compiled":
+            agent.compile_update()
+        rec = Recorder()
+        rollout(agent, plant, steps, callbacks=[rec], progress=False)
+    return rec.data
+
+
+def test_functional_update_equals_eager():
+    eager = trajectories("affordances", 30, "eager")
+    func = trajectories("affordances", 30, "functional")
+    for key in ("mu_x/arm", "mu_v/arm", "mu_x/touch", "action", "free_energy"):
+        assert_close(func[key], eager[key], TOL, msg=key)
+
+
+def test_compiled_update_equals_eager():
+    torch._dynamo.reset()
+    eager = trajectories("track", 20, "eager")
+    compiled = trajectories("track", 20, "compiled")
+    for key in ("mu_x/arm", "mu_v/arm", "action", "free_energy"):
+        assert_close(compiled[key], eager[key], TOL, msg=key)
