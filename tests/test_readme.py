@@ -1,0 +1,22 @@
+"""The README's library example runs and prints what its comments say."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def test_readme_example_prints_what_it_says():
+    block = re.search(r"```python\n(.*?)```", README.read_text(), re.S).group(1)
+    expected = [line.split("# ", 1)[1].split(":")[0].strip() for line in block.splitlines() if line.startswith("print(")]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(block, str(README), "exec"), {})
+    printed = out.getvalue().splitlines()
+    assert len(printed) == len(expected)
+    for got, want in zip(printed, expected, strict=True):
+        assert got.strip() == want
