@@ -30,9 +30,8 @@ class ArmTaskConfig(TaskConfig):
 
     def validate(self) -> None:
         super().validate()
-        for name in ("pi_proprio", "pi_proprio_vel", "dt_action"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        self.require_positive("pi_proprio", "pi_proprio_vel", "dt_action")
+
         if self.noise_proprio < 0:
             raise ConfigError(f"noise_proprio must be >= 0, got {self.noise_proprio}")
 

@@ -31,6 +31,7 @@ from pcaif import (
     register_task,
 )
 from pcaif.config import ConfigError
+from pcaif.rollout import section
 
 from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
 
@@ -115,9 +116,9 @@ class AffordancesConfig(ArmTaskConfig):
         joints = len(self.lengths)
         if len(self.arm_init_deg) != joints or len(self.limits_deg) != joints:
             raise ConfigError(f"arm_init_deg and limits_deg need {joints} entries (one per length)")
-        for name in ("pi_visual", "pi_dynamics", "pi_touch", "pi_touch_dynamics", "pi_cause_prior", "touch_radius", "cause_rate"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        self.require_positive(
+            "pi_visual", "pi_dynamics", "pi_touch", "pi_touch_dynamics", "pi_cause_prior", "touch_radius", "cause_rate"
+        )
 
 
 @register_task
@@ -205,7 +206,7 @@ class AffordancesTask(Task):
         return {f"hand_{k}_dist": v for k, v in self._distances(info).items()}
 
     def metrics(self, data):
-        info = {k[5:]: v for k, v in data.items() if k.startswith("info/")}
+        info = section(data, "info")
         dist = self._distances(info)  # (T, B)
         touched = dist["ball"] < self.cfg.touch_radius
         first = torch.where(touched.any(0), touched.int().argmax(0), torch.full(touched.shape[1:], -1))
@@ -218,7 +219,7 @@ class AffordancesTask(Task):
         }
 
     def plot(self, data, out_dir):
-        info = {k[5:]: v for k, v in data.items() if k.startswith("info/")}
+        info = section(data, "info")
         dist = self._distances(info)
         fig, ax = subplots(4, figsize=(7, 9))
         ax[0].plot(dist["ball"][:, 0], label="|hand − ball|")

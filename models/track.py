@@ -9,6 +9,7 @@ import torch
 
 from pcaif import Agent, ArmWorld, Attractor, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit, register_task
 from pcaif.config import ConfigError
+from pcaif.rollout import section
 
 from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
 
@@ -105,7 +106,7 @@ class TrackTask(Task):
         return {"lag_deg": self._lag_deg(info)}
 
     def metrics(self, data):
-        lag = self._lag_deg({k[5:]: v for k, v in data.items() if k.startswith("info/")})  # (T, B)
+        lag = self._lag_deg(section(data, "info"))  # (T, B)
         half = lag[lag.shape[0] // 2 :]
         return {
             "mean_abs_lag_deg": float(half.mean()),
@@ -125,7 +126,7 @@ class TrackTask(Task):
         if data["mu_v/arm"].shape[2] > 1:
             ax[1].plot(deg(data["mu_v/arm"][:, 0, 1, 0]), "--", label="μ_v'")
         ax[1].set_ylabel("deg / time")
-        ax[2].plot(self._lag_deg({k[5:]: v for k, v in data.items() if k.startswith("info/")})[:, 0], label="|target − arm|")
+        ax[2].plot(self._lag_deg(section(data, "info"))[:, 0], label="|target − arm|")
         ax[2].set_ylabel("lag (deg)")
         ax[2].set_xlabel("step")
         for a in ax:

@@ -49,10 +49,16 @@ class TaskConfig:
         for name in ("steps", "batch_size", "log_every"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.dt <= 0:
-            raise ConfigError(f"dt must be > 0, got {self.dt}")
+        self.require_positive("dt")
+
         if self.dtype not in ("float32", "float64"):
             raise ConfigError(f"dtype must be float32 or float64, got {self.dtype!r}")
+
+    def require_positive(self, *names: str) -> None:
+        """Raise :class:`ConfigError` unless every named field is > 0."""
+        for name in names:
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
 
 
 def config_dir() -> Path:

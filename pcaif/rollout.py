@@ -12,7 +12,7 @@ import torch
 from .core.agent import Agent, StepOutput
 from .plants.base import Observation, Plant
 
-__all__ = ["Callback", "Recorder", "RolloutResult", "rollout"]
+__all__ = ["Callback", "Recorder", "RolloutResult", "rollout", "section"]
 
 log = logging.getLogger(__name__)
 #: runs longer than this show a tqdm progress bar unless ``progress`` says otherwise
@@ -62,6 +62,12 @@ class Recorder(Callback):
 
     def on_end(self):
         self.data = {k: torch.stack(v) for k, v in self._rows.items()}
+
+
+def section(data: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:
+    """``{"info/hand": …}`` → ``{"hand": …}`` for one prefix of the :class:`Recorder` data."""
+    head = prefix.rstrip("/") + "/"
+    return {k[len(head) :]: v for k, v in data.items() if k.startswith(head)}
 
 
 @dataclass
