@@ -1,3 +1,8 @@
-"""Ready-made agents for the paper's tasks; importing this package registers them."""
+"""Ready-made agents for the paper's tasks; importing this package registers every task module in it."""
 
-from . import affordances, reach, track  # noqa: F401
+import importlib
+import pkgutil
+
+for _module in pkgutil.iter_modules(__path__):
+    if not _module.name.startswith("_"):
+        importlib.import_module(f"{__name__}.{_module.name}")
