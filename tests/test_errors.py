@@ -111,8 +111,9 @@ def test_bad_config_value_type_and_range():
 
 
 def test_unknown_task():
-    with pytest.raises(KeyError, match="unknown task 'nope'; tasks: affordances, reach, track"):
+    with pytest.raises(KeyError, match=r"unknown task 'nope'; tasks: .*affordances, .*reach, .*track"):
         get_task("nope")
+
 
 
 def test_bad_plant_action_and_object():
