@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import torch
 
 from ..core.errors import check_tensor
-from ..kinematics import planar_forward_kinematics
+from ..kinematics.tree import BodySpec, LinkSpec, tree_forward_kinematics
 from .base import Observation
 from .objects import MovingObjects, ObjectSpec
 
@@ -19,7 +19,9 @@ class ArmWorld:
     """Generative process: ``θ_{t+1} = clip(θ_t + Δt a_t, limits)``, objects moving, touch sensed.
 
     Observations (each ``(B, …)``): ``joint_angles`` and ``joint_velocities`` ``(B, J)`` (radians,
-    radians per time unit), ``hand`` ``(B, 2)``, one ``(B, 2)`` position per object, ``<name>_angle``
+    radians per time unit), ``ends`` ``(B, J, 2)`` (end of every link), ``hand`` ``(B, 2)`` (end of the
+    last link), ``joints`` ``(B, J + 1, 2)`` (base, then ``ends``; a polyline for chains), one
+    ``(B, 2)`` position per object, ``<name>_angle``
     ``(B, 1)`` (unwrapped phase of a rotating object) and ``touch_<name>`` ``(B, 1)`` (1 when the hand is
     within ``touch_radius`` of the object). Gaussian noise of the given std is added to the keys in
     ``noise``. ``info`` holds the same keys without noise plus ``joints`` ``(B, J + 1, 2)``.
@@ -33,6 +35,8 @@ class ArmWorld:
         touch_radius: distance at which the hand touches an object.
         noise: ``{observation key: std}``.
         batch_size: number of independent copies ``B``.
+        parents: parent link of each link (``-1`` = base) for a tree; default a serial chain.
+
     """
 
     def __init__(
@@ -47,9 +51,12 @@ class ArmWorld:
         noise: dict[str, float] | None = None,
         batch_size: int = 1,
         device: torch.device | str | None = None,
+        parents: Sequence[int] | None = None,
     ):
         self.lengths = torch.as_tensor(lengths, dtype=torch.get_default_dtype(), device=device)
         joints = self.lengths.shape[0]
+        self.parents = list(range(-1, joints - 1)) if parents is None else list(parents)
+        self.ancestors = BodySpec([LinkSpec(f"link{j}", p, 1.0) for j, p in enumerate(self.parents)]).ancestors.to(self.lengths)
         if self.lengths.dim() != 1 or (self.lengths <= 0).any():
             raise ValueError(f"arm: lengths must be a list of positive numbers, got {list(lengths)}")
         if len(init_angles_deg) != joints:
@@ -90,11 +97,24 @@ class ArmWorld:
         self.objects.step()
         return self.observe()
 
+    @classmethod
+    def from_body(cls, body: BodySpec, **kwargs) -> ArmWorld:
+        """A plant for a validated :class:`~pcaif.kinematics.BodySpec` (chain or tree)."""
+        return cls(body.lengths, body.init_deg, limits_deg=body.limits_deg, parents=body.parents, **kwargs)
+
     def observe(self) -> tuple[Observation, Observation]:
         """Observations and ground truth of the current state (noise is drawn from the generator)."""
-        joints = planar_forward_kinematics(self.angles, self.lengths)
-        hand = joints[:, -1]
-        info: Observation = {"joint_angles": self.angles, "joint_velocities": self.velocities, "hand": hand, "joints": joints}
+        _, ends = tree_forward_kinematics(self.angles, self.lengths, self.ancestors)  # (B, L, 2)
+        hand = ends[:, -1]
+        joints = torch.cat([torch.zeros_like(ends[:, :1]), ends], dim=1)
+        info: Observation = {
+            "joint_angles": self.angles,
+            "joint_velocities": self.velocities,
+            "hand": hand,
+            "ends": ends,
+            "joints": joints,
+        }
+
         for i, spec in enumerate(self.objects.specs):
             pos = self.objects.position[:, i]
             info[spec.name] = pos

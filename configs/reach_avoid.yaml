@@ -1,0 +1,4 @@
+# fig:example_reachavoid: 4-DoF arm (100/140/180/80) reaches the ball and avoids the square
+lengths: [100.0, 140.0, 180.0, 80.0]
+init_deg: [90.0, 0.0, 0.0, 0.0]
+steps: 400

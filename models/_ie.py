@@ -1,0 +1,172 @@
+"""The IE-arm agent shared by the Chapter 3 tasks: a body, targets to reach and obstacles to avoid.
+
+Two units over the whole body (``pcaif.hierarchy``): intrinsic angles ``(1, L)`` with proprioception,
+and extrinsic frames ``(1, L, 4)`` linked to them by ``eq:kin_lkh``. The extrinsic unit's hidden causes
+are the positions of the targets and obstacles ``(C, 2)`` as paths ``[v, v']`` (seen by vision);
+its dynamics pull chosen links to the targets and push every link out of the obstacles. Positions are
+in model units (the plant's divided by the arm's reach), so precisions and gains are of order one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from pcaif import Agent, ArmWorld, Likelihood, ObjectSpec, Precision, Sensor, SensorMap
+from pcaif.hierarchy import ExtrinsicAttractor, PlanarIE, Repulsion, SumDynamics, ie_units
+from pcaif.kinematics import BodySpec, LinkSpec, chain
+from pcaif.rollout import section
+
+from ._common import ArmTaskConfig, first_step_within, proprio_noise, proprio_pathway
+
+
+@dataclasses.dataclass
+class IEArmConfig(ArmTaskConfig):
+    """Attributes:
+    lengths, init_deg, limits_deg: a serial chain (used when ``links`` is empty).
+    links: a tree, as a list of ``{name, parent, length, init_deg, limits_deg}``.
+    targets: ``[{name, start, velocity, link}]``: objects to reach with link ``link`` (-1 = last).
+    obstacles: ``[{name, start, velocity, radius}]``.
+    pi_extrinsic: ``Π_e`` of the IE link; pi_vision: of the observed link positions;
+    pi_objects, pi_objects_vel: of the observed object positions and velocities;
+    pi_dynamics: ``Πₓ`` of the extrinsic attractors; attractor_gain, repulsion_gain, repulsion_margin:
+    the attractors (the margin is added to an obstacle's radius).
+    link_orders: 2 links the extrinsic velocities to the intrinsic ones too (``IELink``); 1 is the paper's.
+    reach_tolerance: distance that counts as reached (plant units).
+
+    """
+
+    lengths: list[float] = dataclasses.field(default_factory=lambda: [100.0, 140.0, 180.0, 80.0])
+    init_deg: list[float] = dataclasses.field(default_factory=lambda: [30.0, 30.0, 30.0, 30.0])
+    limits_deg: list[list[float]] = dataclasses.field(default_factory=list)
+    links: list[dict] = dataclasses.field(default_factory=list)
+    targets: list[dict] = dataclasses.field(default_factory=list)
+    obstacles: list[dict] = dataclasses.field(default_factory=list)
+    pi_extrinsic: float = 1.0
+    pi_vision: float = 1.0
+    pi_objects: float = 1.0
+    pi_objects_vel: float = 1.0
+    pi_dynamics: float = 1.0
+    attractor_gain: float = 1.0
+    repulsion_gain: float = 1.0
+    repulsion_margin: float = 20.0
+    cause_rate: float = 1.0
+    link_orders: int = 2
+    reach_tolerance: float = 20.0
+
+    def validate(self) -> None:
+        super().validate()
+        self.require_positive("pi_extrinsic", "pi_vision", "pi_objects", "pi_objects_vel", "pi_dynamics", "cause_rate")
+        self.body()  # raises on a bad spec
+
+    def body(self) -> BodySpec:
+        if self.links:
+            return BodySpec([LinkSpec(**link) for link in self.links])
+        return chain(self.lengths, self.init_deg, self.limits_deg or None)
+
+
+def build_ie_arm(cfg: IEArmConfig):
+    """Agent and plant of an IE-arm task."""
+    body = cfg.body()
+    scale = float(sum(body.lengths))
+    model_body = BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links])
+    ie = PlanarIE(model_body)
+    links = len(body)
+    names = [t["name"] for t in cfg.targets] + [o["name"] for o in cfg.obstacles]
+    target_links = [t.get("link", -1) % links for t in cfg.targets] + [-1] * len(cfg.obstacles)
+    dynamics = [ExtrinsicAttractor(target_links, cfg.attractor_gain)]
+    if cfg.obstacles:
+        radius = [(o.get("radius", 30.0) + cfg.repulsion_margin) / scale for o in cfg.obstacles]
+        obstacle_idx = list(range(len(cfg.targets), len(names)))
+        dynamics += [Repulsion([i], r, cfg.repulsion_gain, ie.parent_index) for i, r in zip(obstacle_idx, radius, strict=True)]
+
+    proprio, proprio_sensor, action_map = proprio_pathway(cfg, "intrinsic", links)
+    vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
+    objects = Likelihood(
+        lambda x, v: v[:, 0],
+        Precision(torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1), name="extrinsic/objects"),
+        linear=True,
+    )
+    init = torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0)  # (1, L)
+    unit_i, unit_e = ie_units(
+        ie,
+        init,
+        Precision(cfg.pi_extrinsic, name="extrinsic/ie"),
+        link_orders=cfg.link_orders,
+        intrinsic={"likelihoods": {"proprio": proprio}},
+        extrinsic={
+            "likelihoods": {"vision": vision, "objects": objects},
+            "dynamics": SumDynamics(dynamics),
+            "dynamics_precision": Precision(cfg.pi_dynamics, name="extrinsic/dynamics"),
+            "cause_shape": (len(names), 2),
+            "cause_orders": 2,
+            "cause_rate": cfg.cause_rate,
+            "init_cause": torch.tensor([t["start"] for t in cfg.targets] + [o["start"] for o in cfg.obstacles]) / scale,
+        },
+        batch_size=cfg.batch_size,
+    )
+    sensors = SensorMap(
+        [
+            proprio_sensor,
+            Sensor("ends", "extrinsic", "vision", scale=1 / scale),
+            Sensor(names, "extrinsic", "objects", orders=2, dt=cfg.dt, scale=1 / scale, stack=True),
+        ]
+    )
+    agent = Agent([unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+    specs = [
+        ObjectSpec(t["name"], "ball", "linear", t["start"], t.get("velocity", [0.0, 0.0]), bounds=t.get("bounds"), size=10.0)
+        for t in cfg.targets
+    ]
+    specs += [
+        ObjectSpec(
+            o["name"],
+            "square",
+            "linear",
+            o["start"],
+            o.get("velocity", [0.0, 0.0]),
+            bounds=o.get("bounds"),
+            size=o.get("radius", 30.0),
+        )
+        for o in cfg.obstacles
+    ]
+    plant = ArmWorld.from_body(
+        body, dt=cfg.dt, objects=specs, noise=proprio_noise(cfg), batch_size=cfg.batch_size, device=cfg.device
+    )
+    return agent, plant, target_links
+
+
+def segment_clearance(joints_start: torch.Tensor, joints_end: torch.Tensor, point: torch.Tensor) -> torch.Tensor:
+    """Distance from ``point (..., 2)`` to each segment ``[start, end] (..., L, 2)``: ``(..., L)``."""
+    d = joints_end - joints_start
+    t = ((point.unsqueeze(-2) - joints_start) * d).sum(-1) / d.square().sum(-1).clamp_min(1e-12)
+    closest = joints_start + t.clamp(0, 1).unsqueeze(-1) * d
+    return (point.unsqueeze(-2) - closest).norm(dim=-1)
+
+
+def reach_metrics(cfg: IEArmConfig, data: dict, target_links: list[int]) -> dict:
+    """Distances of the chosen links to their targets, reaching steps and clearance from obstacles."""
+    info = section(data, "info")
+    ends = info["ends"]  # (T, B, L, 2)
+    out = {}
+    errors = []
+    for c, t in enumerate(cfg.targets):
+        errors.append((ends[:, :, target_links[c]] - info[t["name"]]).norm(dim=-1))  # (T, B)
+    if errors:
+        err = torch.stack(errors, -1)  # (T, B, targets)
+        worst = err.max(-1).values
+        first = first_step_within(worst, cfg.reach_tolerance)
+        out["final_error"] = float(err[-1].max(-1).values.mean())
+        out["final_errors"] = [float(e) for e in err[-1].mean(0)]
+        out["steps_to_reach"] = int(first.max()) if (first >= 0).all() else -1
+        out["reached_fraction"] = float((first >= 0).float().mean())
+    if cfg.obstacles:
+        parents = torch.tensor(cfg.body().parents) + 1
+        joints = info["joints"]  # (T, B, L + 1, 2)
+        starts = joints.index_select(2, parents)
+        clear = []
+        for o in cfg.obstacles:
+            edge = segment_clearance(starts, ends, info[o["name"]]) - o.get("radius", 30.0)
+            clear.append(edge.min(-1).values)
+        out["min_clearance"] = float(torch.stack(clear).min())
+    return out

@@ -1,0 +1,78 @@
+"""``reach_avoid``: a 4-DoF arm reaches a ball while avoiding a square (``fig:example_reachavoid``).
+
+Attraction and repulsion both act in the extrinsic frame (``pcaif.hierarchy``); see ``models/_ie.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from pcaif import Task, register_task
+
+from ._common import save_figure, subplots
+from ._ie import IEArmConfig, build_ie_arm, reach_metrics
+
+
+@dataclasses.dataclass
+class ReachAvoidConfig(IEArmConfig):
+    steps: int = 400
+    init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
+    targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [280.0, 220.0], "link": -1}])
+    obstacles: list[dict] = dataclasses.field(
+        default_factory=lambda: [{"name": "square", "start": [170.0, 260.0], "radius": 35.0}]
+    )
+
+
+@register_task
+class ReachAvoidTask(Task):
+    name = "reach_avoid"
+    summary = "4-DoF IE arm: reach a ball, avoid a square (fig:example_reachavoid)"
+    config_cls = ReachAvoidConfig
+
+    @property
+    def extent(self) -> float:
+        return 1.05 * sum(self.cfg.body().lengths)
+
+    def build(self):
+        agent, plant, self.target_links = build_ie_arm(self.cfg)
+        return agent, plant
+
+    def step_metrics(self, t, out, obs, info):
+        return {"hand_ball_dist": (info["ends"][:, self.target_links[0]] - info["ball"]).norm(dim=-1)}
+
+    def metrics(self, data):
+        return reach_metrics(self.cfg, data, self.target_links)
+
+    def plot(self, data, out_dir):
+        ends = data["info/ends"][:, 0]
+        fig, ax = subplots(2, figsize=(7, 5))
+        ax[0].plot((ends[:, self.target_links[0]] - data["info/ball"][:, 0]).norm(dim=-1), label="|hand − ball|")
+        ax[0].axhline(self.cfg.reach_tolerance, color="k", lw=0.6, ls=":")
+        ax[0].set_ylabel("distance")
+        ax[1].plot(data["term/extrinsic/prior_x"][:, 0], label="E extrinsic (IE link)")
+        ax[1].plot(data["term/extrinsic/dynamics"][:, 0], label="E extrinsic dynamics")
+        ax[1].set_xlabel("step")
+        for a in ax:
+            a.legend(fontsize=7)
+        return [save_figure(fig, out_dir, "reach_avoid.png")]
+
+    def scene(self, data, t):
+        return draw_ie_scene(self.cfg, data, t)
+
+
+def draw_ie_scene(cfg, data, t):
+    """Real body (segments by parent), believed body, targets and obstacles at step ``t``."""
+    parents = torch.tensor(cfg.body().parents) + 1
+    joints = data["info/joints"][t, 0]
+    scale = float(sum(cfg.body().lengths))
+    belief = torch.cat([torch.zeros(1, 2), data["mu_x/extrinsic"][t, 0, 0, 0, :, :2] * scale])
+    arms = [(torch.stack([joints[p], joints[j + 1]]), {"color": "tab:blue", "lw": 2}) for j, p in enumerate(parents.tolist())]
+    arms += [
+        (torch.stack([belief[p], belief[j + 1]]), {"color": "tab:cyan", "linestyle": "--", "lw": 0.8})
+        for j, p in enumerate(parents.tolist())
+    ]
+    objects = [(data[f"info/{o['name']}"][t, 0], "ball", 10.0, "tab:red") for o in cfg.targets]
+    objects += [(data[f"info/{o['name']}"][t, 0], "square", o.get("radius", 30.0), "tab:green") for o in cfg.obstacles]
+    return {"arms": arms, "objects": objects, "text": f"t={t}"}

@@ -1,0 +1,97 @@
+"""Intrinsic–extrinsic (IE) modules for a whole body at once (``eq:kin_lkh``).
+
+Each link ``j`` has an intrinsic belief (its joint angle) and an extrinsic belief
+``x_e = [p_x, p_y, cos φ, sin φ]`` (end position and absolute orientation). The extrinsic likelihood
+
+    x_e⁽ʲ⁾ = T(θ_j, l_j)ᵀ x_e⁽ᵖᵃʳᵉⁿᵗ⁽ʲ⁾⁾ + w
+
+is linear in the parent's frame, so its gradients are the paper's ``Tᵀ ε`` (to the parent) and
+``∂T ⊙ [ε x_eᵀ]`` (to the angle). All links, and all entities (self, objects, other agents), are
+computed in one batched op: parents' frames are gathered by index, then every roto-translation is
+applied at once. The extrinsic unit's prior *is* this prediction, so ``ε_o⁽ⁱ⁾ = ε_η⁽ⁱ⁺¹⁾``
+(the observation of a level is the prior of the level below, ``fig:hierarchies_new``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from ..kinematics.tree import BodySpec
+
+__all__ = ["PlanarIE", "EXTRINSIC_DIM"]
+
+EXTRINSIC_DIM = 4  #: [p_x, p_y, cos φ, sin φ]
+
+
+class PlanarIE(nn.Module):
+    """The planar roto-translations of a body, for every link and entity.
+
+    Args:
+        body: the tree (parents, lengths).
+        base: ``(x, y, orientation_deg)`` of the base frame ``x_e⁽⁰⁾``.
+        learnable_lengths: make the link lengths a parameter (log-parameterised, so they stay > 0).
+    """
+
+    def __init__(self, body: BodySpec, base: Sequence[float] = (0.0, 0.0, 0.0), learnable_lengths: bool = False):
+        super().__init__()
+        self.body = body
+        self.register_buffer("parent_index", torch.tensor(body.parents) + 1)  # 0 = the base frame
+        log_lengths = torch.tensor(body.lengths).log()
+        if learnable_lengths:
+            self.log_lengths = nn.Parameter(log_lengths)
+        else:
+            self.register_buffer("log_lengths", log_lengths)
+        phi = math.radians(base[2])
+        self.register_buffer("base", torch.tensor([base[0], base[1], math.cos(phi), math.sin(phi)]))
+
+    @property
+    def lengths(self) -> torch.Tensor:
+        return self.log_lengths.exp()
+
+    def parent_frames(self, x_e: torch.Tensor) -> torch.Tensor:
+        """``x_e⁽ᵖᵃʳᵉⁿᵗ⁽ʲ⁾⁾`` for every link: ``(B, E, L, 4)`` → ``(B, E, L, 4)`` (the base for roots)."""
+        base = self.base.to(x_e).expand(*x_e.shape[:-2], 1, EXTRINSIC_DIM)
+        return torch.cat([base, x_e], dim=-2).index_select(-2, self.parent_index)
+
+    def matrices(self, angles: torch.Tensor) -> torch.Tensor:
+        """``T(θ, l)``: ``(…, L)`` → ``(…, L, 4, 4)``, so that ``x_e = Tᵀ x_parent``."""
+        c, s, ln = torch.cos(angles), torch.sin(angles), self.lengths.to(angles).expand_as(angles)
+        zero, one = torch.zeros_like(c), torch.ones_like(c)
+        rows = [
+            [one, zero, ln * c, -ln * s],
+            [zero, one, ln * s, ln * c],
+            [zero, zero, c, -s],
+            [zero, zero, s, c],
+        ]
+        transposed = torch.stack([torch.stack(r, dim=-1) for r in rows], dim=-2)  # Tᵀ
+        return transposed.transpose(-1, -2)
+
+    def transform(self, angles: torch.Tensor, parents: torch.Tensor) -> torch.Tensor:
+        """``T(θ, l)ᵀ x_parent`` for every link, without building the matrices: ``(…, L)``, ``(…, L, 4)`` → ``(…, L, 4)``."""
+        c, s = torch.cos(angles), torch.sin(angles)
+        pc, ps = parents[..., 2], parents[..., 3]
+        oc, os_ = c * pc - s * ps, s * pc + c * ps  # rotated orientation
+        length = self.lengths.to(angles)
+        return torch.stack([parents[..., 0] + length * oc, parents[..., 1] + length * os_, oc, os_], dim=-1)
+
+    def forward(self, angles: torch.Tensor, x_e: torch.Tensor) -> torch.Tensor:
+        """The extrinsic prediction of every link from the intrinsic angles and the parents' extrinsic beliefs.
+
+        Args:
+            angles: ``(B, E, L)``; x_e: ``(B, E, L, 4)``.
+
+        Returns:
+            ``(B, E, L, 4)``.
+        """
+        return self.transform(angles, self.parent_frames(x_e))
+
+    def chain_from_angles(self, angles: torch.Tensor) -> torch.Tensor:
+        """Consistent extrinsic states for given angles (forward kinematics by repeated transforms): ``(…, L, 4)``."""
+        x_e = self.base.to(angles).expand(*angles.shape, EXTRINSIC_DIM).clone()
+        for _ in range(self.body.depth):  # each pass fixes one more level; used for initial beliefs only
+            x_e = self.transform(angles, self.parent_frames(x_e))
+        return x_e

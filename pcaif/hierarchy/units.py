@@ -1,0 +1,153 @@
+"""Building the two units of an IE hierarchy, and extrinsic dynamics (attractors, repulsion)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+from torch.func import jvp
+
+from ..core.precision import Precision
+from ..core.unit import Prior, Unit
+from .ie import EXTRINSIC_DIM, PlanarIE
+
+__all__ = ["IELink", "ie_units", "ExtrinsicAttractor", "Repulsion", "SumDynamics"]
+
+
+class IELink(nn.Module):
+    """The extrinsic unit's prior: ``ηₓ,e = T(μ_i)ᵀ μ_e[parents]``, computed from both units' beliefs.
+
+    With ``orders = 2`` the link also predicts the motion of the frames from the motion of the angles
+    and of the parents (the directional derivative along ``(μ_i', μ_e')``, by ``torch.func.jvp``), so
+    that an extrinsic velocity (a first-order attractor) reaches the intrinsic velocity directly.
+    ``orders = 1`` is ``eq:kin_lkh`` as written.
+    """
+
+    def __init__(self, ie: PlanarIE, intrinsic: str, extrinsic: str, orders: int = 1):
+        super().__init__()
+        if orders not in (1, 2):
+            raise ValueError(f"IE link: orders must be 1 or 2, got {orders}")
+        self.ie, self.intrinsic, self.extrinsic, self.orders = ie, intrinsic, extrinsic, orders
+
+    def forward(self, beliefs) -> torch.Tensor:
+        mu_i, mu_e = beliefs[self.intrinsic][0], beliefs[self.extrinsic][0]
+        if self.orders == 1:
+            return self.ie(mu_i[:, 0], mu_e[:, 0])
+        pred, motion = jvp(self.ie, (mu_i[:, 0], mu_e[:, 0]), (mu_i[:, 1], mu_e[:, 1]))
+        return torch.stack([pred, motion], dim=1)  # (B, 2, E, L, 4)
+
+
+def ie_units(
+    ie: PlanarIE,
+    init_angles: torch.Tensor,
+    pi_extrinsic: Precision,
+    *,
+    names: tuple[str, str] = ("intrinsic", "extrinsic"),
+    link_orders: int = 1,
+    intrinsic: dict | None = None,
+    extrinsic: dict | None = None,
+    batch_size: int = 1,
+) -> tuple[Unit, Unit]:
+    """The intrinsic unit (angles ``(E, L)``) and the extrinsic unit (frames ``(E, L, 4)``) of a body.
+
+    Args:
+        ie: the transformations.
+        init_angles: ``(E, L)`` initial angles (radians) of every entity; the extrinsic beliefs start at
+            the consistent frames.
+        pi_extrinsic: ``Π_e`` of ``ε_e = μ_e − T(μ_i)ᵀ μ_e[parents]``.
+        link_orders: 1 links the positions only (``eq:kin_lkh``), 2 also their velocities (:class:`IELink`).
+
+        intrinsic, extrinsic: further :class:`~pcaif.Unit` arguments (likelihoods, dynamics, causes…).
+    """
+    entities, links = init_angles.shape
+    unit_i = Unit(names[0], (entities, links), init_state=init_angles, batch_size=batch_size, **(intrinsic or {}))
+    unit_e = Unit(
+        names[1],
+        (entities, links, EXTRINSIC_DIM),
+        init_state=ie.chain_from_angles(init_angles).detach(),
+        prior_x=Prior(pi_extrinsic, mean=IELink(ie, *names, orders=link_orders)),
+        batch_size=batch_size,
+        **(extrinsic or {}),
+    )
+    return unit_i, unit_e
+
+
+class ExtrinsicAttractor(nn.Module):
+    r"""Pull chosen links' positions toward hidden-cause targets: ``f = k (v − p) + v'``.
+
+    The cause path ``ṽ (B, Kv, C, 2)`` holds target positions; cause ``c`` attracts link ``links[c]``
+    of entity ``entity``. With two cause orders the target's velocity is added (as in
+    :class:`~pcaif.Attractor`), so moving targets are followed without lag.
+
+    Args:
+        links: link index for each attracting cause (``-1`` entries are skipped: obstacles).
+        gain: ``k``; entity: which entity's links are pulled.
+    """
+
+    def __init__(self, links: Sequence[int], gain: float = 1.0, entity: int = 0):
+        super().__init__()
+        self.register_buffer("causes", torch.tensor([c for c, j in enumerate(links) if j >= 0]))
+        self.register_buffer("links", torch.tensor([j for j in links if j >= 0]))
+        self.gain, self.entity = gain, entity
+
+    def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        target = v[:, 0].index_select(1, self.causes)  # (B, C', 2)
+        pos = x[:, self.entity].index_select(1, self.links)[..., :2]  # (B, C', 2)
+        pull = self.gain * (target - pos)
+        if v.shape[1] > 1:
+            pull = pull + v[:, 1].index_select(1, self.causes)
+        out = torch.zeros_like(x)
+        ent = out[:, self.entity].index_add(1, self.links, torch.cat([pull, torch.zeros_like(pull)], dim=-1))
+        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+
+
+class Repulsion(nn.Module):
+    r"""Push every link's end (and mid-point) out of a disc around obstacle causes.
+
+    ``f_p = k (p − o)/|p − o| · max(0, 1 − |p − o| / r)``, for every link of ``entity`` and every
+    obstacle cause; a link's mid-point pushes both of its ends by half.
+
+    Args:
+        obstacles: indices of the obstacle causes in ``ṽ (B, Kv, C, 2)``.
+        radius: ``r`` (model units); gain: ``k``.
+        parent_index: ``(L,)`` parent of each link + 1 (0 = base), for mid-points.
+    """
+
+    def __init__(self, obstacles: Sequence[int], radius: float, gain: float, parent_index: torch.Tensor, entity: int = 0):
+        super().__init__()
+        self.register_buffer("obstacles", torch.tensor(list(obstacles)))
+        self.register_buffer("parent_index", parent_index.clone())
+        self.radius, self.gain, self.entity = radius, gain, entity
+
+    def _push(self, points: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
+        diff = points.unsqueeze(2) - obstacles.unsqueeze(1)  # (B, P, O, 2)
+        dist = diff.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        weight = torch.relu(1 - dist / self.radius)
+        return (self.gain * weight * diff / dist).sum(2)  # (B, P, 2)
+
+    def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        obstacles = v[:, 0].index_select(1, self.obstacles)  # (B, O, 2)
+        ends = x[:, self.entity, :, :2]  # (B, L, 2)
+        starts = torch.cat([torch.zeros_like(ends[:, :1]), ends], dim=1).index_select(1, self.parent_index)
+        push = self._push(ends, obstacles)
+        mid = 0.5 * self._push(0.5 * (starts + ends), obstacles)
+        push = push + mid
+        # half of each mid-point push also moves the link's start (its parent's end)
+        parents = self.parent_index - 1
+        has_parent = parents >= 0
+        push = push.index_add(1, parents[has_parent], mid[:, has_parent])
+        out = torch.zeros_like(x)
+        ent = torch.cat([push, torch.zeros_like(push)], dim=-1)
+        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+
+
+class SumDynamics(nn.Module):
+    """``f = Σₖ fₖ(x, v)``: several attractors acting on the same unit."""
+
+    def __init__(self, parts: Sequence[nn.Module]):
+        super().__init__()
+        self.parts = nn.ModuleList(parts)
+
+    def forward(self, x: torch.Tensor, v: torch.Tensor | None) -> torch.Tensor:
+        return torch.stack([f(x, v) for f in self.parts]).sum(0)

@@ -1,0 +1,163 @@
+"""IE modules against analytic oracles: the paper's gradients, forward kinematics, a per-link loop.
+
+* ``∂E/∂x_parent = −T ε`` and ``∂E/∂θ = −Σ (∂T/∂θ ⊙ [x_parent εᵀ])`` for ``E = ½ |ε|²``,
+  ``ε = x_e − Tᵀ x_parent`` (the gradients after ``eq:kin_lkh``), with ``∂T/∂θ`` derived by hand;
+* consistent extrinsic frames equal trigonometric forward kinematics of chains and trees;
+* the level-parallel energy of a tree equals a loop over links;
+* invalid bodies are rejected with the offending link named.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from pcaif import planar_forward_kinematics
+from pcaif.hierarchy import PlanarIE
+from pcaif.kinematics import BodySpec, LinkSpec, chain, tree_forward_kinematics
+from tests.common import EXACT, assert_close
+
+D64 = torch.float64
+
+
+@pytest.fixture(autouse=True)
+def float64_default():
+    """Module constants (lengths, base frames) are built in the default dtype: make it float64 here."""
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(D64)
+    yield
+    torch.set_default_dtype(previous)
+
+
+def random_tree(n: int, generator: torch.Generator) -> BodySpec:
+    links = []
+    for j in range(n):
+        parent = -1 if j == 0 else int(torch.randint(0, j, (1,), generator=generator))
+        links.append(LinkSpec(f"l{j}", parent, float(0.5 + torch.rand(1, generator=generator))))
+    return BodySpec(links)
+
+
+def dT_dtheta(theta: torch.Tensor, length: torch.Tensor) -> torch.Tensor:
+    """Derivative of T(θ, l) (so that x_e = Tᵀ x_parent) by hand: (…, 4, 4)."""
+    c, s = torch.cos(theta), torch.sin(theta)
+    z = torch.zeros_like(c)
+    # Tᵀ = [[1, 0, l c, −l s], [0, 1, l s, l c], [0, 0, c, −s], [0, 0, s, c]]; differentiate, then transpose
+    dTt = torch.stack(
+        [
+            torch.stack([z, z, -length * s, -length * c], -1),
+            torch.stack([z, z, length * c, -length * s], -1),
+            torch.stack([z, z, -s, -c], -1),
+            torch.stack([z, z, c, -s], -1),
+        ],
+        -2,
+    )
+    return dTt.transpose(-1, -2)
+
+
+def test_ie_gradients_equal_the_closed_forms():
+    g = torch.Generator().manual_seed(0)
+    body = random_tree(6, g)
+    ie = PlanarIE(body).to(D64)
+    theta = torch.randn(3, 2, 6, generator=g, dtype=D64, requires_grad=True)
+    x_e = torch.randn(3, 2, 6, 4, generator=g, dtype=D64)
+    parents = ie.parent_frames(x_e).detach().requires_grad_()
+    eps = x_e - ie.transform(theta, parents)
+    energy = 0.5 * eps.square().sum()
+    g_par, g_theta = torch.autograd.grad(energy, (parents, theta))
+    T = ie.matrices(theta).detach()
+    eps = eps.detach()
+    assert_close(g_par, -torch.einsum("...ij,...j->...i", T, eps), EXACT)
+    dT = dT_dtheta(theta.detach(), ie.lengths.to(D64))
+    closed = -(dT * torch.einsum("...i,...j->...ij", parents.detach(), eps)).sum((-1, -2))
+    assert_close(g_theta, closed, EXACT)
+
+
+def test_matrices_and_transform_agree():
+    g = torch.Generator().manual_seed(1)
+    ie = PlanarIE(chain([1.0, 2.0, 0.5])).to(D64)
+    theta = torch.randn(4, 1, 3, generator=g, dtype=D64)
+    parents = torch.randn(4, 1, 3, 4, generator=g, dtype=D64)
+    assert_close(ie.transform(theta, parents), torch.einsum("...ij,...i->...j", ie.matrices(theta), parents), EXACT)
+
+
+def test_chain_frames_equal_trigonometric_forward_kinematics():
+    g = torch.Generator().manual_seed(2)
+    lengths = [1.0, 0.7, 1.3, 0.4, 0.9]
+    ie = PlanarIE(chain(lengths), base=(0.5, -0.2, 30.0)).to(D64)
+    theta = torch.randn(5, 2, 5, generator=g, dtype=D64)
+    frames = ie.chain_from_angles(theta)
+    shifted = theta.clone()
+    shifted[..., 0] += math.radians(30.0)
+    joints = planar_forward_kinematics(shifted, torch.tensor(lengths, dtype=D64))
+    assert_close(frames[..., :2], joints[..., 1:, :] + torch.tensor([0.5, -0.2], dtype=D64), EXACT)
+    phi = torch.cumsum(shifted, -1)
+    assert_close(frames[..., 2], torch.cos(phi), EXACT)
+    assert_close(frames[..., 3], torch.sin(phi), EXACT)
+
+
+def test_tree_frames_equal_ancestor_sums():
+    g = torch.Generator().manual_seed(3)
+    body = random_tree(9, g)
+    ie = PlanarIE(body).to(D64)
+    theta = torch.randn(2, 3, 9, generator=g, dtype=D64)
+    frames = ie.chain_from_angles(theta)
+    # oracle: walk up the tree link by link
+    for j in range(9):
+        phi, pos, k = torch.zeros(2, 3, dtype=D64), torch.zeros(2, 3, 2, dtype=D64), j
+        path = []
+        while k != -1:
+            path.append(k)
+            k = body.parents[k]
+        for k in reversed(path):
+            phi = phi + theta[..., k]
+            pos = pos + body.lengths[k] * torch.stack([torch.cos(phi), torch.sin(phi)], -1)
+        assert_close(frames[..., j, :2], pos, EXACT)
+        assert_close(frames[..., j, 2], torch.cos(phi), EXACT)
+    _, ends = tree_forward_kinematics(theta, torch.tensor(body.lengths, dtype=D64), body.ancestors.to(D64))
+    assert_close(ends, frames[..., :2], EXACT)
+
+
+def test_level_parallel_energy_equals_a_loop_over_links():
+    g = torch.Generator().manual_seed(4)
+    body = random_tree(12, g)
+    ie = PlanarIE(body).to(D64)
+    theta = torch.randn(2, 1, 12, generator=g, dtype=D64)
+    x_e = torch.randn(2, 1, 12, 4, generator=g, dtype=D64)
+    parallel = 0.5 * (x_e - ie(theta, x_e)).square().sum((1, 2, 3))
+    loop = torch.zeros(2, dtype=D64)
+    base = ie.base.to(D64)
+    matrices = ie.matrices(theta)  # (B, 1, L, 4, 4)
+    for j, p in enumerate(body.parents):
+        parent = base.expand(2, 1, 4) if p < 0 else x_e[:, :, p]
+        pred = torch.einsum("bij,bi->bj", matrices[:, 0, j], parent[:, 0])
+
+        loop = loop + 0.5 * (x_e[:, 0, j] - pred).square().sum(-1)
+    assert_close(parallel, loop, EXACT)
+
+
+@pytest.mark.parametrize(
+    "links, message",
+    [
+        ([LinkSpec("a", -1, 1.0), LinkSpec("b", 2, 1.0), LinkSpec("c", 1, 1.0)], "parents of link 'b' form a cycle"),
+        ([LinkSpec("a", -1, 1.0), LinkSpec("b", "zz", 1.0)], "link 'b' has unknown parent 'zz'"),
+        ([LinkSpec("a", -1, 1.0), LinkSpec("b", 0, 0.0)], "link 'b' has non-positive length 0.0"),
+        ([LinkSpec("a", -1, 1.0, limits_deg=[10, -10])], "link 'a' needs limits_deg"),
+        ([LinkSpec("a", -1, 1.0), LinkSpec("a", 0, 1.0)], "link names must be unique"),
+    ],
+)
+def test_invalid_bodies(links, message):
+    with pytest.raises(ValueError, match=message):
+        BodySpec(links)
+
+
+def test_parents_by_name_and_leaves():
+    body = BodySpec(
+        [
+            {"name": "torso", "parent": -1, "length": 1.0},
+            {"name": "arm", "parent": "torso", "length": 1.0},
+            {"name": "leg", "parent": "torso", "length": 1.0},
+        ]
+    )
+    assert body.parents == [-1, 0, 0] and body.leaves() == [1, 2] and body.depth == 2
