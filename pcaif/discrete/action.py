@@ -1,0 +1,41 @@
+"""Action selection: the marginal over policies of each factor's first action, then argmax or a sample."""
+
+from __future__ import annotations
+
+import torch
+
+from .model import log_stable
+from .policies import Policies
+
+__all__ = ["action_marginals", "select_action", "ACTION_MODES"]
+
+ACTION_MODES = ("deterministic", "stochastic")
+
+
+def action_marginals(q_pi: torch.Tensor, policies: Policies) -> list[torch.Tensor]:
+    """``p(u_f) = Σ_π q(π) [π_{0,f} = u]``: ``F`` tensors ``(B, U_f)`` from ``q(π) (B, P)``."""
+    first = policies.actions[:, 0].to(q_pi.device)  # (P, F)
+    return [q_pi @ torch.nn.functional.one_hot(first[:, f], u).to(q_pi.dtype) for f, u in enumerate(policies.num_controls)]
+
+
+def select_action(
+    marginals: list[torch.Tensor],
+    mode: str = "deterministic",
+    precision: float = 1.0,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    """One action per factor, ``(B, F)`` long.
+
+    Args:
+        marginals: :func:`action_marginals`.
+        mode: ``"deterministic"`` (argmax; ties go to the lowest index) or ``"stochastic"``
+            (a sample of ``σ(α ln p(u))``, i.e. ``p(u)^α`` renormalised, as pymdp's ``alpha``).
+        precision: ``α`` of the stochastic mode.
+        generator: the random source of the stochastic mode.
+    """
+    if mode not in ACTION_MODES:
+        raise ValueError(f"action selection: mode must be one of {ACTION_MODES}, got {mode!r}")
+    if mode == "deterministic":
+        return torch.stack([p.argmax(-1) for p in marginals], -1)
+    picks = [torch.multinomial(torch.softmax(precision * log_stable(p), -1), 1, generator=generator)[:, 0] for p in marginals]
+    return torch.stack(picks, -1)

@@ -1,0 +1,301 @@
+"""The discrete active-inference agent: state inference, policy inference and action, one call a step.
+
+It speaks the control loop's protocol (:func:`pcaif.rollout`): ``step(obs)`` returns a
+:class:`~pcaif.StepOutput` whose free energy is the current step's part of ``eq:disc_fe``, ``beliefs()``
+gives ``{name: (tensor, None)}`` for the :class:`~pcaif.Recorder`, and ``units`` is empty (it has no
+continuous units, so the TensorBoard sink logs no hidden causes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import nn
+
+from ..core.agent import StepOutput
+from .action import ACTION_MODES, action_marginals, select_action
+from .efe import PolicyEvaluation, evaluate_policies, marginal_next_state, policy_posterior, policy_transitions
+from .inference import DEFAULT_ITERATIONS, free_energy_terms, infer_states, outcome_posterior, predict_states, predicted_outcomes
+from .learning import dirichlet_mean, likelihood_counts, prior_counts, smooth
+from .model import DiscreteModel
+from .policies import Policies
+
+__all__ = ["DiscreteAgent", "DiscreteSettings", "NEW_TRIAL"]
+
+#: observation key (``(B,)`` bool) that marks the first step of a trial: the prior goes back to ``D``
+NEW_TRIAL = "new_trial"
+
+
+@dataclasses.dataclass
+class DiscreteSettings:
+    """How the agent infers, plans, acts and learns.
+
+    Attributes:
+        gamma: policy precision ``γ`` in ``q(π) = σ(−γ G + ln E)``.
+        action_selection: ``"deterministic"`` (argmax of the action marginal) or ``"stochastic"``.
+        action_precision: ``α`` of stochastic selection (samples ``∝ p(u)^α``).
+        iterations: fixed-point iterations of the multi-factor state update.
+        learn_A: accumulate Dirichlet counts ``pA`` every step (the model must have ``pA``).
+        learn_D: accumulate ``pD`` at the end of every trial (the model must have ``pD``).
+        lr_A: learning rate of ``pA``. lr_D: learning rate of ``pD``.
+    """
+
+    gamma: float = 1.0
+    action_selection: str = "deterministic"
+    action_precision: float = 1.0
+    iterations: int = DEFAULT_ITERATIONS
+    learn_A: bool = False
+    learn_D: bool = False
+    lr_A: float = 1.0
+    lr_D: float = 1.0
+
+
+class DiscreteAgent(nn.Module):
+    """A batch of ``B`` POMDP agents sharing (or each holding) a :class:`DiscreteModel`.
+
+    One :meth:`step`: evidence from the observations → posterior over the current state (filtering form
+    of the update after ``eq:disc_fe``) → risk and ambiguity of every policy (``eq:exp``) →
+    ``q(π) = σ(−γ G + ln E)`` → action from the marginal over policies → empirical prior of the next step
+    ``B_u s``. With ``learn_A``/``learn_D`` the Dirichlet counts grow and ``A``/``D`` follow.
+
+    Args:
+        model: the generative model.
+        policies: the candidate policies and their habits ``E``.
+        modalities: the observation key of every outcome modality (``M`` names). An observation is a
+            ``(B,)`` integer outcome or a ``(B, O_m)`` float log-evidence; a missing key = not observed.
+        factors: names of the state factors (for logs); default ``factor0, …``.
+        settings: :class:`DiscreteSettings`.
+        batch_size: ``B``.
+        seed: seed of the agent's generator (stochastic action selection).
+        name: prefix of the free-energy terms (``<name>/complexity``, ``<name>/inaccuracy``).
+
+    Hybrid hooks: :meth:`predicted_outcomes` gives ``A s`` for the next (policy-averaged) or current
+    state, the prediction a hybrid unit turns into its intention prior ``σ(ln A s + l)``
+    (:func:`~pcaif.discrete.outcome_posterior`); a float ``(B, O_m)`` observation is taken as the
+    accumulated log evidence ``l`` of that modality in the state update.
+    """
+
+    def __init__(
+        self,
+        model: DiscreteModel,
+        policies: Policies,
+        modalities: Sequence[str],
+        *,
+        factors: Sequence[str] | None = None,
+        settings: DiscreteSettings | None = None,
+        batch_size: int = 1,
+        seed: int = 0,
+        name: str = "discrete",
+    ):
+        super().__init__()
+        self.settings = settings or DiscreteSettings()
+        _check_compatible(model, policies, modalities, self.settings, batch_size)
+        self.model, self.policies, self.name = model, policies, name
+        self.modalities = list(modalities)
+        self.factors = list(factors) if factors is not None else [f"factor{f}" for f in range(model.num_factors)]
+        self.units = nn.ModuleDict()  # no continuous units: the TensorBoard sink logs no causes
+        self.generator = torch.Generator(device=model.B_0.device)
+        self.seed = seed
+        self._transitions = None
+        self._per_agent_counts(batch_size)
+        self.reset(batch_size)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def batch_size(self) -> int:
+        return self.q_pi.shape[0]
+
+    def _per_agent_counts(self, batch_size: int) -> None:
+        """Learned parameters are per agent: expand shared ``pA``/``pD`` to the batch."""
+        m = self.model
+        if self.settings.learn_A:
+            pA = [p.expand(batch_size, *p.shape[1:]).clone() for p in m.pA]
+            m.set_A([dirichlet_mean(p) for p in pA], pA)
+        if self.settings.learn_D:
+            pD = [p.expand(batch_size, *p.shape[1:]).clone() for p in m.pD]
+            m.set_D([dirichlet_mean(p) for p in pD], pD)
+
+    def _set_list(self, name: str, tensors: Sequence[torch.Tensor]) -> None:
+        for i, t in enumerate(tensors):
+            setattr(self, f"{name}_{i}", t)
+
+    def _get_list(self, name: str) -> list[torch.Tensor]:
+        return [getattr(self, f"{name}_{i}") for i in range(self.model.num_factors)]
+
+    @property
+    def qs(self) -> list[torch.Tensor]:
+        """Posterior marginals over the current state, ``F`` tensors ``(B, S_f)``."""
+        return self._get_list("qs")
+
+    @property
+    def prior(self) -> list[torch.Tensor]:
+        """Empirical prior of the next state inference, ``F`` tensors ``(B, S_f)``."""
+        return self._get_list("prior")
+
+    @property
+    def next_state(self) -> list[torch.Tensor]:
+        """Marginal predicted next state ``Σ_π q(π) s_{π,τ+1}``, ``F`` tensors ``(B, S_f)``."""
+        return self._get_list("next_state")
+
+    def reset(self, batch_size: int | None = None) -> None:
+        """Beliefs to ``D``, ``q(π)`` to the habits, the generator to ``seed``, the trial history emptied."""
+        B = self.batch_size if batch_size is None else batch_size
+        D = [d.expand(B, -1).clone() for d in self.model.D]
+        for name in ("qs", "prior", "next_state"):
+            for f, d in enumerate(D):
+                self.register_buffer(f"{name}_{f}", d.clone())
+        P = self.policies.num_policies
+        self.register_buffer("q_pi", self.policies.habits.to(D[0]).expand(B, P).clone())
+        self.register_buffer("G", torch.zeros(B, P, dtype=D[0].dtype, device=D[0].device))
+        self.register_buffer("action", torch.zeros(B, self.model.num_factors, dtype=torch.long, device=D[0].device))
+        self.register_buffer("t", torch.zeros((), dtype=torch.long))
+        self.generator.manual_seed(self.seed)
+        self._history: list[tuple[list[torch.Tensor], torch.Tensor]] = []
+
+    def get_extra_state(self) -> dict:
+        return {
+            "generator": self.generator.get_state(),
+            "history": [([q.clone() for q in qs], a.clone()) for qs, a in self._history],
+        }
+
+    def set_extra_state(self, state: dict) -> None:
+        self.generator.set_state(state["generator"])
+        self._history = [([q.clone() for q in qs], a.clone()) for qs, a in state["history"]]
+
+    def _apply(self, fn, recurse=True):
+        self._transitions = None  # rebuilt from the moved model on the next step
+        return super()._apply(fn, recurse)
+
+    def compile_update(self, **compile_kwargs) -> DiscreteAgent:
+        """Use a ``torch.compile``-d policy evaluation from now on (the expensive part of a step)."""
+        self._evaluate = torch.compile(evaluate_policies, **compile_kwargs)
+        return self
+
+    _evaluate = staticmethod(evaluate_policies)
+
+    # ------------------------------------------------------------------ the step
+    def evidence(self, obs: Mapping[str, torch.Tensor]) -> list[torch.Tensor | None]:
+        """Per modality the observation under its key (outcome index or log-evidence), or ``None``."""
+        out = []
+        for m, key in enumerate(self.modalities):
+            e = obs.get(key)
+            if e is not None and e.is_floating_point() and torch.isnan(e).any():
+                raise ValueError(f"observation '{key}' (modality {m}): log-evidence contains NaN")
+            out.append(e)
+        return out
+
+    def step(self, obs: Mapping[str, torch.Tensor]) -> StepOutput:
+        """One perception–planning–action cycle; returns ``(F (B,), terms, action (B, F) as floats)``."""
+        evidence = self.evidence(obs)
+        if obs.get(NEW_TRIAL) is not None:
+            self._start_trials(obs[NEW_TRIAL].bool())
+        prior = self.prior
+        qs = infer_states(self.model, evidence, prior, self.settings.iterations)
+        complexity, inaccuracy = free_energy_terms(self.model, qs, prior, evidence)
+        if self.settings.learn_A:
+            self._learn_A(evidence, prior, qs)
+        evaluation = self.plan(qs)
+        q_pi = policy_posterior(evaluation.G, self.policies.habits, self.settings.gamma)
+        action = select_action(
+            action_marginals(q_pi, self.policies),
+            self.settings.action_selection,
+            self.settings.action_precision,
+            self.generator,
+        )
+        self._store(qs, q_pi, evaluation, action)
+        terms = {f"{self.name}/complexity": complexity, f"{self.name}/inaccuracy": inaccuracy}
+        return StepOutput(complexity + inaccuracy, terms, action.to(qs[0].dtype))
+
+    def plan(self, qs: Sequence[torch.Tensor]) -> PolicyEvaluation:
+        """Risk, ambiguity and first predicted states of every policy from the posterior ``qs``."""
+        if self._transitions is None:
+            self._transitions = policy_transitions(self.model, self.policies)
+        return self._evaluate(self.model, qs, self.policies, self._transitions)
+
+    def _store(self, qs, q_pi, evaluation: PolicyEvaluation, action) -> None:
+        self._set_list("qs", qs)
+        self._set_list("next_state", marginal_next_state(q_pi, evaluation.next_states))
+        self._set_list("prior", predict_states(self.model, qs, action))
+        self.q_pi, self.G, self.action = q_pi, evaluation.G, action
+        self.t += 1
+        if self.settings.learn_D:
+            self._history.append(([q.clone() for q in qs], action.clone()))
+
+    # ------------------------------------------------------------------ trials and learning
+    def _start_trials(self, new: torch.Tensor) -> None:
+        """Prior ← ``D`` where a trial starts (after learning ``D`` from the trial that ended)."""
+        if not new.any():
+            return
+        if self.settings.learn_D and self._history:
+            if not new.all():
+                raise ValueError("learn_D needs trials that start at the same step for the whole batch")
+            self.end_trial()
+        prior = [torch.where(new.unsqueeze(-1), d.expand_as(p), p) for d, p in zip(self.model.D, self.prior, strict=True)]
+        self._set_list("prior", prior)
+
+    def end_trial(self) -> None:
+        """Learn ``D`` from the first state of the trial just ended, smoothed over the trial; forget the trial."""
+        if self.settings.learn_D and self._history:
+            first = []
+            for f, bt in enumerate(self.model._B_T):
+                filtered = [qs[f] for qs, _ in self._history]
+                mats = [_taken(bt, a[:, f]) for _, a in self._history[:-1]]
+                first.append(smooth(filtered, mats)[0])
+            pD = prior_counts(self.model.pD, first, self.settings.lr_D)
+            self.model.set_D([dirichlet_mean(p) for p in pD], pD)
+        self._history = []
+
+    def _learn_A(self, evidence, prior, qs) -> None:
+        predicted = predicted_outcomes(self.model, prior)
+        outcomes = [_outcome_distribution(e, p) for e, p in zip(evidence, predicted, strict=True)]
+        pA = likelihood_counts(self.model.pA, outcomes, qs, self.settings.lr_A)
+        self.model.set_A([dirichlet_mean(p) for p in pA], pA)
+
+    # ------------------------------------------------------------------ read-outs
+    def predicted_outcomes(self, next_step: bool = True) -> list[torch.Tensor]:
+        """``A_m s`` per modality, ``(B, O_m)``: for the policy-averaged next state, or the current posterior."""
+        return predicted_outcomes(self.model, self.next_state if next_step else self.qs)
+
+    def beliefs(self) -> dict[str, tuple[torch.Tensor, None]]:
+        """``{"states", "next_states": (B, ΣS_f) concatenated marginals, "policies": q(π) (B, P),
+        "expected_free_energy": G (B, P)}``, each as ``(tensor, None)`` for the :class:`~pcaif.Recorder`."""
+        return {
+            "states": (torch.cat(self.qs, -1), None),
+            "next_states": (torch.cat(self.next_state, -1), None),
+            "policies": (self.q_pi, None),
+            "expected_free_energy": (self.G, None),
+        }
+
+
+def _taken(bt: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Transition matrices ``(B, S, S)`` of the actions ``u (B,)`` from ``bt (B_m, U, S, S)``."""
+    return bt[0][u] if bt.shape[0] == 1 else bt[torch.arange(u.shape[0], device=u.device), u]
+
+
+def _outcome_distribution(e: torch.Tensor | None, predicted: torch.Tensor) -> torch.Tensor | None:
+    """One-hot of an observed outcome, or ``σ(ln A s + l)`` for log evidence; ``None`` if unobserved."""
+    if e is None:
+        return None
+    if e.is_floating_point():
+        return outcome_posterior(predicted, e.to(predicted))
+    return torch.nn.functional.one_hot(e.long(), predicted.shape[-1]).to(predicted)
+
+
+def _check_compatible(model: DiscreteModel, policies: Policies, modalities, settings: DiscreteSettings, batch_size: int) -> None:
+    if policies.num_controls != model.num_controls:
+        raise ValueError(f"policies: controls {policies.num_controls} differ from the model's {model.num_controls}")
+    if len(modalities) != model.num_modalities:
+        raise ValueError(f"modalities: expected {model.num_modalities} names, got {list(modalities)}")
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    if settings.action_selection not in ACTION_MODES:
+        raise ValueError(f"action_selection must be one of {ACTION_MODES}, got {settings.action_selection!r}")
+    if settings.learn_A and model.pA is None:
+        raise ValueError("learn_A needs a model built with pA (Dirichlet counts over A)")
+    if settings.learn_D and model.pD is None:
+        raise ValueError("learn_D needs a model built with pD (Dirichlet counts over D)")
+    sizes = {t.shape[0] for t in model.A + model.B + model.C + model.D + [policies.habits]} - {1}
+    if sizes - {batch_size}:
+        raise ValueError(f"model and habits have batch size(s) {sorted(sizes)}, the agent {batch_size}")
