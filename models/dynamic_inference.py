@@ -1,0 +1,263 @@
+"""``dynamic_inference``: which object is the arm following? Inferred from its own trajectory (``fig:example_inference``).
+
+A 1-DoF arm (its hand moves on a circle) is steered by the plant toward one of two objects that move in
+straight lines in opposite directions: toward the ball, then, at each of ``switch_steps``, toward the
+other object. The agent does not act; it perceives its joint (angle and velocity) and the positions of
+the hand and the objects, and holds one hypothesis a object: the intention ``iₘ`` that moves the self
+toward object ``m``, ``fₘ(x) = k (x_m − x_self)`` (``eq:red_dyn``, factorised states as in
+``affordances``). A :class:`~pcaif.hybrid.HybridAgent` accumulates the reduced log-evidence of both
+intentions over windows of ``window`` steps (``eq:log_ev``) and compares them with a uniform prior
+``H_v`` (``eq:disc_v``), as in the paper's figure.
+
+Ground truth: the object the plant steers the hand toward (``info/followed``: 0 ball, 1 square; the
+command ``k_drive · wrap(φ_obj − θ)`` with ``φ_obj`` the object's polar angle, so the hand's velocity
+always points toward that object). The observation at agent step ``t`` shows the motion of plant step
+``t − 1``, so window ``w`` (agent steps ``[wT, (w+1)T)``) is labelled with the object followed during
+most of plant steps ``[wT − 1, (w+1)T − 1)``.
+
+Metrics: ``accuracy``, the fraction of windows after the first whose most probable cause (after the
+comparison at the window's end) is that object; ``windows``, the number of windows scored;
+``accuracy_unmixed``, the same over windows without a switch; ``mean_confidence``, the mean probability
+given to the true object.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+
+from pcaif import ArmWorld, Intentions, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit, register_task
+from pcaif.config import ConfigError
+from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit
+from pcaif.rollout import section
+
+from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from .affordances import HandPositions
+
+OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states; cause 0 and 1
+
+
+def follow_intentions(entities: int, gain: float) -> Intentions:
+    """``iₘ(x)``: the self (entity 0) moves toward entity ``m + 1`` at rate ``gain``, the others stay (1 joint each)."""
+    count = entities - 1
+    weights = torch.eye(entities).expand(count, entities, entities).clone()
+    for m in range(count):
+        weights[m, 0, 0] = 1 - gain
+        weights[m, 0, m + 1] = gain
+    return Intentions(weights, torch.zeros(count, entities))
+
+
+class DrivenArm:
+    """Generative process: an :class:`~pcaif.ArmWorld` whose joint is steered toward a scheduled object.
+
+    The command is ``a = gain · wrap(φ − θ)`` with ``φ`` the polar angle of the followed object and
+    ``wrap`` into ``(−π, π]``; the agent's own action is ignored. The followed object starts as
+    ``objects[0]`` and alternates at each of ``switch_steps``. ``info`` adds ``followed`` ``(B, 1)``, the
+    index of the object steered toward in that step.
+    """
+
+    def __init__(self, world: ArmWorld, objects: tuple[str, ...], switch_steps: list[int], gain: float):
+        self.world, self.objects, self.switch_steps, self.gain = world, objects, sorted(switch_steps), gain
+        self.batch_size = world.batch_size
+        self.t = 0
+
+    @property
+    def last_observation(self):
+        return self.world.last_observation
+
+    def followed(self, t: int) -> int:
+        return sum(t >= s for s in self.switch_steps) % len(self.objects)
+
+    def reset(self, seed: int | None = None):
+        self.t = 0
+        return self.world.reset(seed)
+
+    def step(self, action: torch.Tensor | None = None):
+        index = self.followed(self.t)
+        target = self.world.objects.position[:, index]  # (B, 2)
+        error = torch.atan2(target[:, 1], target[:, 0]) - self.world.angles[:, 0]
+        wrapped = torch.atan2(torch.sin(error), torch.cos(error))
+        obs, info = self.world.step((self.gain * wrapped).unsqueeze(-1))
+        info = dict(info, followed=torch.full((self.batch_size, 1), float(index), dtype=obs["hand"].dtype))
+        self.t += 1
+        return obs, info
+
+    def state_dict(self) -> dict:
+        return {"world": self.world.state_dict(), "t": self.t}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.world.load_state_dict(state["world"])
+        self.t = state["t"]
+
+
+@dataclasses.dataclass
+class DynamicInferenceConfig(ArmTaskConfig):
+    """Attributes:
+    length: the arm's one link; arm_init_deg: its initial angle (the agent's belief starts there too).
+    ball_start, ball_velocity, square_start, square_velocity: straight-line motion (units a step).
+    start_jitter: std of a Gaussian perturbation of both objects' starts (drawn from the plant's generator).
+    switch_steps: plant steps at which the followed object changes (ball first).
+    drive_gain: ``k_drive`` of the plant's steering (per time unit).
+    intention_gain: ``k`` of the agent's reduced priors ``fₘ = k (x_m − x_self)``.
+    window: ``T``, steps of evidence accumulation (the paper uses 30).
+    prior: ``H_v`` over (ball, square).
+    pi_visual: precision of hand and object positions, in units of the arm's length.
+    pi_dynamics: ``Πₓ`` of the intention dynamics (``eq:precisions``, also ``Π_{x,m}``).
+    noise_visual: std of the position noise (units).
+    """
+
+    steps: int = 600
+    length: float = 200.0
+    arm_init_deg: float = 90.0
+    ball_start: list[float] = dataclasses.field(default_factory=lambda: [-30.0, 150.0])
+    ball_velocity: list[float] = dataclasses.field(default_factory=lambda: [-0.5, 0.0])
+    square_start: list[float] = dataclasses.field(default_factory=lambda: [30.0, 100.0])
+    square_velocity: list[float] = dataclasses.field(default_factory=lambda: [0.5, 0.0])
+    start_jitter: float = 0.0
+    switch_steps: list[int] = dataclasses.field(default_factory=lambda: [200, 400])
+    drive_gain: float = 0.5
+    intention_gain: float = 0.5
+    window: int = 30
+    prior: list[float] = dataclasses.field(default_factory=lambda: [0.5, 0.5])
+    pi_proprio_vel: float = 2.0
+    pi_visual: float = 2.0
+    pi_dynamics: float = 2.0
+    noise_visual: float = 0.0
+
+    def validate(self) -> None:
+        super().validate()
+        self.require_positive("length", "drive_gain", "intention_gain", "window", "pi_visual", "pi_dynamics")
+        if len(self.prior) != len(OBJECTS):
+            raise ConfigError(f"prior needs {len(OBJECTS)} entries (ball, square), got {self.prior}")
+        if any(s < 0 for s in self.switch_steps):
+            raise ConfigError(f"switch_steps must be >= 0, got {self.switch_steps}")
+
+
+@register_task
+class DynamicInferenceTask(Task):
+    name = "dynamic_inference"
+    summary = "1-DoF arm: infer which of two moving objects it follows, by model reduction (fig:example_inference)"
+    config_cls = DynamicInferenceConfig
+
+    @property
+    def extent(self) -> float:
+        return 2.0 * self.cfg.length
+
+    def build(self):
+        cfg = self.cfg
+        entities = 1 + len(OBJECTS)
+        proprio, proprio_sensor, _ = proprio_pathway(cfg, "arm", 1)
+        vision = Likelihood(HandPositions(torch.tensor([cfg.length]), cfg.length), Precision(cfg.pi_visual, name="arm/vision"))
+        arm = Unit(
+            "arm",
+            (entities, 1),
+            orders=2,
+            init_state=math.radians(cfg.arm_init_deg),
+            dynamics=follow_intentions(entities, cfg.intention_gain),
+            dynamics_precision=Precision(cfg.pi_dynamics, name="arm/dynamics"),
+            likelihoods={"proprio": proprio, "vision": vision},
+            cause_shape=(len(OBJECTS),),
+            batch_size=cfg.batch_size,
+        )
+        # Laplace precision of x': the dynamics error, plus the observed velocity of the self
+        posterior = torch.full((entities, 1), cfg.pi_dynamics)
+        posterior[0] += cfg.pi_proprio_vel
+        hybrid = HybridUnit(arm, "target", posterior_precision=posterior)
+        cause = CategoricalCause(
+            "target", len(OBJECTS), window=cfg.window, prior=torch.tensor(cfg.prior), batch_size=cfg.batch_size
+        )
+        sensors = [proprio_sensor, Sensor(["hand", *OBJECTS], "arm", "vision", scale=1 / cfg.length, stack=True)]
+        agent = HybridAgent([arm], hybrids=[hybrid], causes=[cause], dt=cfg.dt, sensors=SensorMap(sensors))
+        return agent, self._plant()
+
+    def _plant(self) -> DrivenArm:
+        cfg = self.cfg
+        objects = [
+            ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=10.0),
+            ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=10.0),
+        ]
+        noise = proprio_noise(cfg)
+        if cfg.noise_visual > 0:
+            noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
+        world = ArmWorld(
+            [cfg.length],
+            [cfg.arm_init_deg],
+            dt=cfg.dt,
+            objects=objects,
+            noise=noise,
+            batch_size=cfg.batch_size,
+            device=cfg.device,
+        )
+        return DrivenArm(world, OBJECTS, cfg.switch_steps, cfg.drive_gain)
+
+    # ------------------------------------------------------------------ metrics
+    def windows(self, data) -> dict[str, torch.Tensor]:
+        """Per scored window (after the first): ``probs`` ``(W, B, M)`` at its end, ``truth`` ``(W, B)``, ``mixed`` ``(W, B)``."""
+        t_len = self.cfg.window
+        count = data["mu_v/arm"].shape[0] // t_len
+        probs = data["mu_v/arm"][t_len - 1 :: t_len][:count, :, 0]  # (count, B, M): v after each comparison
+        followed = data["info/followed"][..., 0].long()  # (T, B), plant step t
+        seen = torch.cat([followed[:1], followed[:-1]])  # the motion observed at agent step t
+        votes = torch.nn.functional.one_hot(seen[: count * t_len], len(OBJECTS)).reshape(count, t_len, -1, len(OBJECTS)).sum(1)
+        return {"probs": probs[1:], "truth": votes.argmax(-1)[1:], "mixed": (votes.max(-1).values < t_len)[1:]}
+
+    def metrics(self, data):
+        w = self.windows(data)
+        if w["truth"].numel() == 0:
+            return {"accuracy": float("nan"), "windows": 0, "accuracy_unmixed": float("nan"), "mean_confidence": float("nan")}
+        correct = (w["probs"].argmax(-1) == w["truth"]).float()  # (W, B)
+        unmixed = ~w["mixed"]
+        return {
+            "accuracy": float(correct.mean()),
+            "windows": int(correct.shape[0]),
+            "accuracy_unmixed": float(correct[unmixed].mean()) if unmixed.any() else float("nan"),
+            "mean_confidence": float(w["probs"].gather(-1, w["truth"].unsqueeze(-1)).mean()),
+        }
+
+    def step_metrics(self, t, out, obs, info):
+        return {"followed": info["followed"][:, 0]}
+
+    # ------------------------------------------------------------------ plots
+    def plot(self, data, out_dir):
+        info = section(data, "info")
+        deg = torch.rad2deg
+        fig, ax = subplots(3, figsize=(7, 8))
+        ax[0].plot(deg(info["joint_angles"][:, 0, 0]), label="θ (hand)")
+        for m, name in enumerate(OBJECTS):
+            polar = torch.atan2(info[name][:, 0, 1], info[name][:, 0, 0])
+            ax[0].plot(deg(polar), label=f"φ {name}")
+            ax[0].plot(deg(data["mu_x/arm"][:, 0, 0, m + 1, 0]), ":", label=f"μ {name}")
+        ax[0].set_ylabel("angle (deg)")
+        causes = data["mu_v/arm"][:, 0, 0]  # (T, M)
+        for m, name in enumerate(OBJECTS):
+            ax[1].plot(causes[:, m], label=f"v {name}")
+        ax[1].plot(info["followed"][:, 0, 0], "k:", lw=0.8, label="followed (0 ball, 1 square)")
+        ax[1].set_ylabel("hidden causes")
+        self._plot_windows(ax[2], data)
+        ax[2].set_xlabel("step")
+        for a in ax:
+            a.legend(loc="best", fontsize=7)
+        return [save_figure(fig, out_dir, "dynamic_inference.png")]
+
+    def _plot_windows(self, ax, data) -> None:
+        w = self.windows(data)
+        t_len = self.cfg.window
+        ends = [(i + 2) * t_len - 1 for i in range(w["probs"].shape[0])]
+        for m, name in enumerate(OBJECTS):
+            ax.plot(ends, w["probs"][:, 0, m], "o-", ms=3, label=f"v {name} at window end")
+        ax.plot(ends, w["truth"][:, 0], "kx", label="true object")
+        ax.set_ylabel("per window")
+
+    def scene(self, data, t):
+        from pcaif import planar_forward_kinematics
+
+        lengths = torch.tensor([self.cfg.length])
+        mu = data["mu_x/arm"][t, 0, 0]  # (N, 1)
+        arms = [(data["info/joints"][t, 0], {"color": "tab:blue", "lw": 2})]
+        for e, colour in ((0, "tab:cyan"), (1, "tab:red"), (2, "tab:gray")):
+            arms.append((planar_forward_kinematics(mu[e], lengths), {"color": colour, "linestyle": "--", "lw": 0.8}))
+        objects = [(data["info/ball"][t, 0], "ball", 10.0, "tab:red"), (data["info/square"][t, 0], "square", 10.0, "tab:gray")]
+        v = data["mu_v/arm"][t, 0, 0]
+        return {"arms": arms, "objects": objects, "text": f"t={t} v=({float(v[0]):.2f}, {float(v[1]):.2f})"}

@@ -1,0 +1,30 @@
+r"""Hybrid units (Chapter 4.1, ``fig:hybrid``): categorical hidden causes over intentions, chosen by Bayesian model reduction.
+
+* :class:`CategoricalCause`: ``v ~ Cat(H_v)`` (``eq:pref_v``), compared with evidence every window
+  (``eq:disc_v``); the hooks for a discrete model (:meth:`~CategoricalCause.set_prior`,
+  :attr:`~CategoricalCause.last_evidence`).
+* :class:`HybridUnit`: the reduced priors ``f_m = i_m(x) − x`` of a unit's intentions (``eq:red_dyn``) and
+  their log-evidence ``L_m`` (``eq:log_ev``).
+* :class:`HybridAgent`: an :class:`~pcaif.Agent` that accumulates ``l = ∫ L dt`` and runs the comparison.
+* :func:`reduced_log_evidence`, :func:`model_comparison`, :func:`combine_evidence`: the pure functions.
+* :func:`with_stay`: add ``i_stay(x) = x``.
+"""
+
+from .agent import HybridAgent, WindowListener
+from .cause import CategoricalCause
+from .intentions import stay_intention, with_stay
+from .reduction import combine_evidence, model_comparison, reduced_log_evidence, reduced_posterior
+from .unit import HybridUnit
+
+__all__ = [
+    "CategoricalCause",
+    "HybridAgent",
+    "HybridUnit",
+    "WindowListener",
+    "combine_evidence",
+    "model_comparison",
+    "reduced_log_evidence",
+    "reduced_posterior",
+    "stay_intention",
+    "with_stay",
+]

@@ -1,0 +1,146 @@
+r"""An agent with hybrid units: continuous inference every step, Bayesian model comparison every window."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import torch
+from torch import nn
+
+from ..core.agent import Agent, Inputs, StepOutput
+from ..core.unit import Beliefs, Unit
+from .cause import CategoricalCause
+from .reduction import combine_evidence
+from .unit import HybridUnit
+
+__all__ = ["HybridAgent", "WindowListener"]
+
+#: ``listener(cause, log_evidence (B, M))``, called at the end of each window before ``eq:disc_v``
+WindowListener = Callable[[CategoricalCause, torch.Tensor], None]
+
+
+class HybridAgent(Agent):
+    r"""An :class:`~pcaif.Agent` whose hybrid units have categorical causes (``fig:hybrid``, ``fig:bmc``).
+
+    Every :meth:`step` is the agent's continuous step (``eq:hidden_update``, ``eq:motor``) with the
+    categorical ``v`` of each cause held in its units' ``μ_v`` (so their intentions give the full prior
+    ``η'_x = Σ_m v_m f_m``, ``eq:traj_prior``), followed by the three pathways of ``fig:bmc``:
+
+    1. each hybrid unit's reduced log-evidence ``L_m`` (``eq:log_ev``) at the updated beliefs is added to
+       its window integral, ``l ← l + Δt L``;
+    2. when a cause's window of ``T`` steps is complete, the evidence of all its units is summed
+       (:func:`~pcaif.hybrid.combine_evidence`), every listener is called with ``(cause, l)`` (a discrete
+       model reads ``l`` there and may call ``cause.set_prior``), and ``v ← σ(ln H_v + l)`` (``eq:disc_v``);
+    3. the accumulation starts over and the new ``v`` is written to the units' ``μ_v``.
+
+    It runs in the library's control loop unchanged: ``pcaif.rollout(agent, plant, steps)``.
+
+    Args:
+        units: as for :class:`~pcaif.Agent`.
+        hybrids: one :class:`HybridUnit` per hybrid unit (a unit appears at most once).
+        causes: the :class:`CategoricalCause` objects the hybrids name; several hybrids may share one.
+        listeners: window listeners ``fn(cause, log_evidence)``.
+        dt, sensors, action_map, dt_action: as for :class:`~pcaif.Agent`.
+
+    Raises:
+        ValueError: a hybrid names an unknown unit or cause, a unit has two hybrids, the number of
+            intentions differs from the cause's, or the batch sizes differ.
+    """
+
+    def __init__(
+        self,
+        units: Sequence[Unit],
+        *,
+        hybrids: Sequence[HybridUnit],
+        causes: Sequence[CategoricalCause],
+        listeners: Sequence[WindowListener] = (),
+        dt: float,
+        **agent_kwargs,
+    ):
+        super().__init__(units, dt=dt, **agent_kwargs)
+        self._check_hybrids(hybrids, causes)
+        self.hybrids = nn.ModuleDict({h.unit_name: h for h in hybrids})
+        self.causes = nn.ModuleDict({c.name: c for c in causes})
+        self.listeners = list(listeners)
+        self._pending: dict[str, torch.Tensor] = {}
+        self._write_causes()
+
+    def _check_hybrids(self, hybrids: Sequence[HybridUnit], causes: Sequence[CategoricalCause]) -> None:
+        by_name = {c.name: c for c in causes}
+        if len(by_name) != len(causes):
+            raise ValueError(f"hybrid agent: cause names must be unique, got {[c.name for c in causes]}")
+        seen: set[str] = set()
+        for h in hybrids:
+            if h.unit_name not in self.units or h.unit_name in seen:
+                raise ValueError(
+                    f"hybrid agent: hybrid for unit '{h.unit_name}' is unknown or repeated (units: {sorted(self.units)})"
+                )
+            seen.add(h.unit_name)
+            cause = by_name.get(h.cause)
+            if cause is None:
+                raise ValueError(f"hybrid unit '{h.unit_name}': unknown cause '{h.cause}' (causes: {sorted(by_name)})")
+            if cause.count != h.count:
+                raise ValueError(f"hybrid unit '{h.unit_name}': {h.count} intentions but cause '{cause.name}' has {cause.count}")
+        for c in causes:
+            if c.batch_size != self.batch_size:
+                raise ValueError(f"hybrid agent: cause '{c.name}' has batch size {c.batch_size}, the units {self.batch_size}")
+
+    def members(self, cause: str) -> list[HybridUnit]:
+        """The hybrid units that share ``cause``."""
+        return [h for h in self.hybrids.values() if h.cause == cause]
+
+    # ------------------------------------------------------------------ state
+    def reset(self, batch_size: int | None = None) -> None:
+        """As :meth:`Agent.reset`, and every cause back to its initial prior with no evidence."""
+        super().reset(batch_size)
+        for cause in self.causes.values():
+            cause.reset(self.batch_size)
+        for h in self.hybrids.values():
+            h.reset(self.batch_size)
+        self._write_causes()
+
+    def _write_causes(self) -> None:
+        """``μ_v ← v`` for every hybrid unit: the categorical causes are held through the window."""
+        for h in self.hybrids.values():
+            unit = self.units[h.unit_name]
+            unit.mu_v = self.causes[h.cause].probs.to(unit.mu_x).unsqueeze(1).clone()  # (B, 1, M)
+
+    # ------------------------------------------------------------------ step
+    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None) -> None:
+        # called by Agent.step on the new beliefs before any state changes: the evidence is computed
+        # (and checked) here too, so a non-finite log-evidence also leaves the agent unchanged
+        super()._check_finite(beliefs, action)
+        self._pending = {}
+        for name, h in self.hybrids.items():
+            evidence = h.log_evidence(self.units[name], beliefs[name][0], self.causes[h.cause].probs)
+            h.check_evidence(evidence, int(self.t))
+            self._pending[name] = evidence
+
+    def step(self, obs: Mapping[str, torch.Tensor] | None = None, inputs: Inputs | None = None) -> StepOutput:
+        """One continuous step, the evidence accumulation and, at a window's end, the model comparison.
+
+        Raises:
+            ValueError, DivergenceError: as :meth:`Agent.step`, also for a non-finite log-evidence; the
+                agent and its causes are unchanged.
+        """
+        out = super().step(obs, inputs)
+        for name, evidence in self._pending.items():
+            self.hybrids[name].accumulate(evidence, self.dt)
+        self._pending = {}
+        for cause in self.causes.values():
+            if cause.advance():
+                self._end_window(cause)
+        self._write_causes()
+        return out
+
+    def _end_window(self, cause: CategoricalCause) -> None:
+        members = self.members(cause.name)
+        if members:
+            evidence = combine_evidence(*[h.accumulated for h in members])
+        else:
+            evidence = torch.zeros_like(cause.probs)
+        for listener in self.listeners:
+            listener(cause, evidence)
+        cause.compare(evidence)
+        for h in members:
+            h.reset(self.batch_size)
