@@ -206,8 +206,8 @@ def _from_counts(name: str, probs, counts, event_dims: int, dtype, device) -> li
         raise ValueError(f"{name}: give either {name} or p{name} (the Dirichlet counts), not both")
     counts = [_as_tensor(p, dtype, device) for p in counts]
     for i, p in enumerate(counts):
-        if not torch.isfinite(p).all() or (p <= 0).any():
-            raise ValueError(f"p{name}[{i}]: Dirichlet counts must be finite and > 0")
+        if not torch.isfinite(p).all() or (p < 0).any() or (p.sum(p.dim() - event_dims) <= 0).any():
+            raise ValueError(f"p{name}[{i}]: Dirichlet counts must be finite and >= 0, with a positive sum in every column")
     return [p / p.sum(p.dim() - event_dims, keepdim=True) for p in counts]
 
 

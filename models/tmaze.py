@@ -1,0 +1,133 @@
+"""``tmaze``: the discrete T-maze (``sec:dyn_plan``): visit the cue, then the arm it points to.
+
+A trial has three observations: the start (center), after the first move, after the second. The agent
+plans two moves ahead with the expected free energy (``eq:exp``); going to the cue first only pays in
+information (its ambiguity is lowest), which is what makes the second move a sure reward.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from pcaif import Task, register_task
+from pcaif.config import ConfigError, TaskConfig
+from pcaif.discrete import CategoricalProcess, DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, tmaze
+from pcaif.discrete.worlds import TMAZE_LOCATIONS
+
+from ._common import save_figure, subplots
+
+CUE = TMAZE_LOCATIONS.index("cue")
+REWARD = 1  #: index of the "reward" outcome of the reward modality
+TRIAL_LENGTH = 3  #: observations per trial: the start and the outcome of each of the two moves
+
+
+@dataclasses.dataclass
+class TMazeConfig(TaskConfig):
+    """Attributes:
+    steps: rollout steps (three a trial).
+    horizon: policy length ``T`` (all ``4^T`` move sequences).
+    reward_probability: chance that the rewarded arm pays (the other arm punishes with it).
+    cue_validity: chance that the cue shows the true context.
+    reward_preference: ``C`` of reward (+) and loss (−), in nats.
+    context_left_probability: how often the process puts the reward on the left (the agent's ``D`` is flat).
+    gamma: policy precision. action_selection: ``deterministic`` or ``stochastic``; action_precision: its ``α``.
+    learn_D: learn the context prior from the trials (Dirichlet counts ``pD``, starting at ``d0``).
+    d0: initial Dirichlet count of every state in ``pD``.
+    """
+
+    steps: int = 60
+    horizon: int = 2
+    reward_probability: float = 0.98
+    cue_validity: float = 1.0
+    reward_preference: float = 3.0
+    context_left_probability: float = 0.5
+    gamma: float = 1.0
+    action_selection: str = "deterministic"
+    action_precision: float = 16.0
+    learn_D: bool = False
+    d0: float = 1.0
+
+    def validate(self) -> None:
+        super().validate()
+        self.require_positive("horizon", "gamma", "action_precision", "d0")
+        for name in ("reward_probability", "cue_validity", "context_left_probability"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+
+
+@register_task
+class TMazeTask(Task):
+    name = "tmaze"
+    summary = "discrete T-maze: plan with the expected free energy, visit the cue, then the rewarded arm (sec:dyn_plan)"
+    config_cls = TMazeConfig
+
+    def _world(self, context_left: float):
+        c = self.cfg
+        return tmaze(c.reward_probability, c.cue_validity, c.reward_preference, context_left)
+
+    def build(self):
+        cfg = self.cfg
+        agent_world, true_world = self._world(0.5), self._world(cfg.context_left_probability)
+        if cfg.learn_D:
+            pD = [agent_world.D[0], torch.full_like(agent_world.D[1], cfg.d0)]  # the start is known; the context is learned
+            model = DiscreteModel(agent_world.A, agent_world.B, agent_world.C, pD=pD)
+        else:
+            model = DiscreteModel(agent_world.A, agent_world.B, agent_world.C, agent_world.D)
+        settings = DiscreteSettings(
+            gamma=cfg.gamma, action_selection=cfg.action_selection, action_precision=cfg.action_precision, learn_D=cfg.learn_D
+        )
+        policies = Policies.enumerate(model.num_controls, cfg.horizon)
+        agent = DiscreteAgent(
+            model,
+            policies,
+            agent_world.modalities,
+            factors=agent_world.factors,
+            settings=settings,
+            batch_size=cfg.batch_size,
+            seed=cfg.seed,
+        )
+        process = DiscreteModel(true_world.A, true_world.B, None, true_world.D, device=cfg.device)
+        plant = CategoricalProcess(
+            process, true_world.modalities, true_world.factors, batch_size=cfg.batch_size, trial_length=TRIAL_LENGTH
+        )
+        return agent, plant
+
+    def step_metrics(self, t, out, obs, info):
+        return {"reward": (info["reward"] == REWARD).float()}
+
+    def _trials(self, data) -> dict[str, torch.Tensor]:
+        """Per complete trial ``(K, B)``: location after each move, the context, the reward after the second."""
+        k = data["info/location"].shape[0] // TRIAL_LENGTH
+        view = lambda key: data[f"info/{key}"][: k * TRIAL_LENGTH].reshape(k, TRIAL_LENGTH, -1)  # noqa: E731
+        loc, ctx, rew = view("location"), view("context"), view("reward")
+        return {"first": loc[:, 0], "second": loc[:, 1], "context": ctx[:, 1], "reward": rew[:, 1]}
+
+    def metrics(self, data):
+        tr = self._trials(data)
+        if tr["first"].numel() == 0:
+            return {"trials": 0}
+        cue_first = tr["first"] == CUE
+        correct = tr["second"] == 1 + tr["context"]  # arm 1 pays in context 0, arm 2 in context 1
+        return {
+            "trials": int(tr["first"].shape[0]),
+            "cue_first_fraction": float(cue_first.float().mean()),
+            "cue_then_reward_arm_fraction": float((cue_first & correct).float().mean()),
+            "reward_rate": float((tr["reward"] == REWARD).float().mean()),
+        }
+
+    def plot(self, data, out_dir):
+        states = data["mu_x/states"][:, 0]  # (T, 4 + 2): location then context marginals
+        fig, ax = subplots(3, figsize=(7, 6))
+        after = range(1, len(states) + 1)  # info at step t is the state after action t, seen at t + 1
+        ax[0].step(after, data["info/location"][:, 0], where="post", label="location")
+        ax[0].set_yticks(range(len(TMAZE_LOCATIONS)), TMAZE_LOCATIONS)
+        ax[1].plot(states[:, 4], label="q(context = left)")
+        ax[1].step(after, 1 - data["info/context"][:, 0].float(), "--", where="post", label="context is left")
+        ax[1].set_ylim(-0.05, 1.05)
+        ax[2].plot(data["mu_x/expected_free_energy"][:, 0].min(-1).values, label="min_π G")
+        ax[2].set_xlabel("step")
+        for a in ax:
+            a.legend(loc="best", fontsize=7)
+        return [save_figure(fig, out_dir, "tmaze.png")]
