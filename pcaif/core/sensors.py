@@ -57,7 +57,7 @@ class Sensor(nn.Module):
             if key not in obs:
                 raise ValueError(f"sensor '{self.unit}/{self.modality}': observation '{key}' missing (got {sorted(obs)})")
             check_tensor(f"observation '{key}'", obs[key])
-        if len(self.sources) > 1:
+        if len(self.sources) > 1 or self.stack:
             shapes = {k: tuple(obs[k].shape) for k in self.sources}
             if len(set(shapes.values())) > 1:
                 raise ValueError(f"sensor '{self.unit}/{self.modality}': its sources must have one shape, got {shapes}")
