@@ -1,0 +1,397 @@
+"""The discrete model against its oracles: Bayes' rule, brute-force enumeration of states and policies,
+exact smoothing; batches equal loops; seeds reproduce runs; bad matrices give clear errors.
+
+Oracles are plain-Python loops over every state, outcome and policy (``itertools.product``), in float64,
+so they share no code with the batched tensor implementation.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import pytest
+import torch
+
+from pcaif.cli import main
+from pcaif.discrete import (
+    CategoricalProcess,
+    DiscreteAgent,
+    DiscreteModel,
+    DiscreteSettings,
+    Policies,
+    action_marginals,
+    evaluate_policies,
+    free_energy_terms,
+    grid_world,
+    infer_states,
+    outcome_posterior,
+    policy_posterior,
+    predict_states,
+    select_action,
+    smooth,
+    tmaze,
+)
+from pcaif.rollout import Recorder, rollout
+
+from tests.common import assert_close
+
+#: a mean-field fixed point after many parallel iterations: converged to well below 1e-8 on these mild models
+FIXED_POINT = {"rtol": 1e-8, "atol": 1e-8}
+F64 = torch.float64
+
+
+# ---------------------------------------------------------------------- random models
+def rand_simplex(gen, *shape, axis=0):
+    x = torch.rand(*shape, generator=gen, dtype=F64) + 0.05
+    return x / x.sum(axis, keepdim=True)
+
+
+def random_model(seed, states=(3, 2), controls=(2, 1), outcomes=(3, 2), **kw):
+    gen = torch.Generator().manual_seed(seed)
+    A = [rand_simplex(gen, o, *states) for o in outcomes]
+    B = [rand_simplex(gen, s, s, u) for s, u in zip(states, controls, strict=True)]
+    C = [torch.randn(o, generator=gen, dtype=F64) for o in outcomes]
+    D = [rand_simplex(gen, s) for s in states]
+    return DiscreteModel(A, B, C, D, dtype=F64, **kw), gen
+
+
+def A_of(model, m, o, s):
+    return model.A[m][0][(o, *s)].item()
+
+
+def joint_states(model):
+    return list(itertools.product(*[range(s) for s in model.num_states]))
+
+
+# ---------------------------------------------------------------------- state inference
+def test_one_factor_posterior_is_bayes_rule():
+    model, gen = random_model(0, states=(4,), controls=(2,), outcomes=(3, 5))
+    prior = [rand_simplex(gen, 2, 4, axis=1)]
+    obs = [torch.tensor([0, 2]), torch.tensor([4, 1])]
+    q = infer_states(model, obs, prior)[0]
+    for b in range(2):
+        post = [prior[0][b, s].item() * A_of(model, 0, obs[0][b], (s,)) * A_of(model, 1, obs[1][b], (s,)) for s in range(4)]
+        assert_close(q[b], torch.tensor(post, dtype=F64) / sum(post))
+
+
+def test_factorised_likelihoods_give_exact_marginals():
+    """Each modality depends on one factor only: the mean-field posterior is the exact one."""
+    gen = torch.Generator().manual_seed(1)
+    A0 = rand_simplex(gen, 3, 3).unsqueeze(-1).expand(3, 3, 2).clone()  # depends on factor 0 only
+    A1 = rand_simplex(gen, 4, 2).unsqueeze(1).expand(4, 3, 2).clone()  # factor 1 only
+    B = [rand_simplex(gen, 3, 3, 1), rand_simplex(gen, 2, 2, 1)]
+    model = DiscreteModel([A0, A1], B, dtype=F64)
+    prior = [rand_simplex(gen, 1, 3, axis=1), rand_simplex(gen, 1, 2, axis=1)]
+    obs = [torch.tensor([2]), torch.tensor([1])]
+    qs = infer_states(model, obs, prior)
+    exact = torch.zeros(3, 2, dtype=F64)
+    for s in joint_states(model):
+        exact[s] = prior[0][0, s[0]] * prior[1][0, s[1]] * A_of(model, 0, 2, s) * A_of(model, 1, 1, s)
+    exact /= exact.sum()
+    assert_close(qs[0][0], exact.sum(1))
+    assert_close(qs[1][0], exact.sum(0))
+
+
+def test_mean_field_is_a_fixed_point_and_bounds_the_surprise():
+    model, gen = random_model(2, states=(3, 2, 2), controls=(1, 1, 1), outcomes=(4, 3))
+    prior = [rand_simplex(gen, 1, s, axis=1) for s in model.num_states]
+    obs = [torch.tensor([3]), torch.tensor([0])]
+    qs = infer_states(model, obs, prior, iterations=300)
+    ll = {s: math.log(A_of(model, 0, 3, s) * A_of(model, 1, 0, s)) for s in joint_states(model)}
+    for f in range(3):  # q_f ∝ prior_f exp(E_{q\f}[ln p(o|s)])
+        e = torch.zeros(model.num_states[f], dtype=F64)
+        for s, v in ll.items():
+            e[s[f]] += v * math.prod(qs[g][0, s[g]].item() for g in range(3) if g != f)
+        assert_close(qs[f][0], torch.softmax(e + prior[f][0].log(), 0), FIXED_POINT)
+    evidence = sum(math.exp(v) * math.prod(prior[g][0, s[g]].item() for g in range(3)) for s, v in ll.items())
+    complexity, inaccuracy = free_energy_terms(model, qs, prior, obs)
+    assert (complexity + inaccuracy).item() >= -math.log(evidence) - 1e-12
+
+
+def test_free_energy_at_the_exact_posterior_is_the_surprise():
+    model, gen = random_model(3, states=(5,), controls=(1,), outcomes=(3,))
+    prior = [rand_simplex(gen, 1, 5, axis=1)]
+    obs = [torch.tensor([1])]
+    complexity, inaccuracy = free_energy_terms(model, infer_states(model, obs, prior), prior, obs)
+    evidence = sum(prior[0][0, s].item() * A_of(model, 0, 1, (s,)) for s in range(5))
+    assert_close(complexity + inaccuracy, torch.tensor([-math.log(evidence)], dtype=F64))
+
+
+def test_log_evidence_replaces_a_one_hot_and_is_bayes_for_soft_evidence():
+    model, gen = random_model(4, states=(3, 2), controls=(1, 1), outcomes=(3, 2))
+    prior = [rand_simplex(gen, 2, s, axis=1) for s in model.num_states]
+    index = [torch.tensor([2, 0]), None]
+    as_log = [torch.nn.functional.one_hot(index[0], 3).to(F64).log(), None]  # 0 at the outcome, −inf elsewhere
+    for a, b in zip(infer_states(model, index, prior), infer_states(model, as_log, prior), strict=True):
+        assert_close(a, b)
+    # soft evidence l on a one-factor model: p(l|s) = Σ_o A[o, s] exp(l_o)
+    model1, gen = random_model(5, states=(4,), controls=(1,), outcomes=(3,))
+    prior1 = [rand_simplex(gen, 1, 4, axis=1)]
+    lev = torch.randn(1, 3, generator=gen, dtype=F64)
+    q = infer_states(model1, [lev], prior1)[0][0]
+    post = [
+        prior1[0][0, s].item() * sum(A_of(model1, 0, o, (s,)) * math.exp(lev[0, o].item()) for o in range(3)) for s in range(4)
+    ]
+    assert_close(q, torch.tensor(post, dtype=F64) / sum(post))
+
+
+# ---------------------------------------------------------------------- expected free energy and policies
+def brute_force_G(model, qs, actions):
+    """Risk + ambiguity of one policy over the full joint state space, by loops (eq:exp)."""
+    states = joint_states(model)
+    p = {s: math.prod(qs[f][0, s[f]].item() for f in range(len(s))) for s in states}
+    G = 0.0
+    for step in actions:
+        p = {
+            s2: sum(p[s1] * math.prod(model.B[f][0][s2[f], s1[f], step[f]].item() for f in range(len(s1))) for s1 in states)
+            for s2 in states
+        }
+        for m, n_out in enumerate(model.num_obs):
+            pref = torch.softmax(model.C[m][0], 0)
+            for o in range(n_out):
+                qo = sum(A_of(model, m, o, s) * p[s] for s in states)
+                G += qo * (math.log(qo) - math.log(pref[o].item()))
+            G += sum(p[s] * -sum(A_of(model, m, o, s) * math.log(A_of(model, m, o, s)) for o in range(n_out)) for s in states)
+    return G
+
+
+@pytest.mark.parametrize("horizon", [1, 2])
+def test_expected_free_energy_by_enumeration(horizon):
+    model, gen = random_model(6, states=(3, 2), controls=(2, 2), outcomes=(3, 2))
+    policies = Policies.enumerate(model.num_controls, horizon)
+    qs = [rand_simplex(gen, 1, s, axis=1) for s in model.num_states]
+    G = evaluate_policies(model, qs, policies).G[0]
+    expected = [brute_force_G(model, qs, policies.actions[p].tolist()) for p in range(policies.num_policies)]
+    assert_close(G, torch.tensor(expected, dtype=F64))
+
+
+def test_policy_posterior_and_action_marginals_by_hand():
+    gen = torch.Generator().manual_seed(7)
+    G = torch.randn(2, 6, generator=gen, dtype=F64)
+    E = rand_simplex(gen, 6)
+    policies = Policies.enumerate([3, 2], 1, habits=E)
+    q = policy_posterior(G, policies.habits, gamma=2.5)
+    for b in range(2):
+        w = [math.exp(-2.5 * G[b, p].item()) * E[p].item() for p in range(6)]
+        assert_close(q[b], torch.tensor(w, dtype=F64) / sum(w))
+    marg = action_marginals(q, policies)
+    for f, u_f in enumerate([3, 2]):
+        by_hand = [
+            [sum(q[b, p].item() for p in range(6) if policies.actions[p, 0, f] == u) for u in range(u_f)] for b in range(2)
+        ]
+        assert_close(marg[f], torch.tensor(by_hand, dtype=F64))
+    assert torch.equal(select_action(marg), torch.stack([m.argmax(-1) for m in marg], -1))
+
+
+def test_stochastic_selection_samples_the_sharpened_marginal():
+    p = torch.tensor([[0.5, 0.3, 0.2]], dtype=F64).expand(20000, 3)
+    picks = select_action([p], "stochastic", precision=2.0, generator=torch.Generator().manual_seed(0))[:, 0]
+    target = torch.tensor([0.25, 0.09, 0.04]) / 0.38
+    freq = torch.bincount(picks, minlength=3).double() / 20000
+    assert (freq - target).abs().max() < 5 * math.sqrt(0.25 / 20000)  # five standard errors of a frequency
+
+
+def test_enumerated_policies_order_and_count():
+    pol = Policies.enumerate([2, 3], 2)
+    assert pol.actions.shape == (36, 2, 2)
+    assert pol.actions[0].tolist() == [[0, 0], [0, 0]] and pol.actions[1].tolist() == [[0, 0], [0, 1]]
+    assert pol.actions[-1].tolist() == [[1, 2], [1, 2]]
+    assert len({tuple(a.flatten().tolist()) for a in pol.actions}) == 36
+
+
+# ---------------------------------------------------------------------- learning
+def test_smoothing_of_the_first_state_by_enumeration():
+    model, gen = random_model(8, states=(3,), controls=(2,), outcomes=(3,))
+    obs, actions = [2, 0, 1], [1, 0]
+    prior, filtered = [model.D[0]], []
+    for t, o in enumerate(obs):
+        q = infer_states(model, [torch.tensor([o])], prior)
+        filtered.append(q[0])
+        if t < len(actions):
+            prior = predict_states(model, q, torch.tensor([[actions[t]]]))
+    mats = [model.B[0][:, :, :, u] for u in actions]
+    gamma = smooth(filtered, mats)
+    marg = [torch.zeros(3, dtype=F64) for _ in obs]  # p(s_t, o_{1:3}) summed over every state sequence
+    for seq in itertools.product(range(3), repeat=3):
+        p = model.D[0][0, seq[0]].item() * A_of(model, 0, obs[0], (seq[0],))
+        for t in (1, 2):
+            p *= model.B[0][0, seq[t], seq[t - 1], actions[t - 1]].item() * A_of(model, 0, obs[t], (seq[t],))
+        for t in range(3):
+            marg[t][seq[t]] += p
+    for t in range(3):
+        assert_close(gamma[t][0], marg[t] / marg[t].sum())
+
+
+def test_dirichlet_counts_of_A_and_D():
+    w = tmaze(dtype=F64)
+    pA = [a * 10 for a in w.A]
+    pD = [w.D[0], torch.ones(2, dtype=F64)]
+    model = DiscreteModel(None, w.B, w.C, pA=pA, pD=pD, dtype=F64)
+    agent = DiscreteAgent(
+        model, Policies.enumerate([4, 1], 2), w.modalities, settings=DiscreteSettings(learn_A=True, learn_D=True)
+    )
+    obs = {
+        "location": torch.tensor([0]),
+        "reward": torch.tensor([0]),
+        "cue": torch.tensor([1]),
+        "new_trial": torch.tensor([True]),
+    }
+    prior = [d.clone() for d in agent.model.D]
+    agent.step(obs)
+    qs = agent.qs
+    j = (qs[0][0, :, None] * qs[1][0, None, :]).unsqueeze(0)  # (1, 4, 2)
+    for m, key in enumerate(w.modalities):
+        onehot = torch.nn.functional.one_hot(obs[key], w.A[m].shape[0]).to(F64)
+        assert_close(agent.model.pA[m], pA[m] + onehot[:, :, None, None] * j[:, None])
+    assert_close(agent.model.A[0], agent.model.pA[0] / agent.model.pA[0].sum(1, keepdim=True))
+    # a one-step trial ends: pD grows by the smoothed (here: the only) posterior of its first state
+    agent.step(obs)
+    assert_close(agent.model.pD[1], pD[1] + qs[1])
+    assert_close(agent.model.D[1], agent.model.pD[1] / agent.model.pD[1].sum())
+    assert prior[1].shape == agent.model.D[1].shape
+
+
+# ---------------------------------------------------------------------- the agent
+def run_agent(model, obs_seq, batch, seed=0, **settings):
+    agent = DiscreteAgent(model, Policies.enumerate(model.num_controls, 2), ["m0", "m1"], batch_size=batch, seed=seed,
+                          settings=DiscreteSettings(**settings))  # fmt: skip
+    rows = []
+    for obs in obs_seq:
+        out = agent.step(obs)
+        rows.append((torch.cat(agent.qs, -1), agent.q_pi, agent.G, out.action, out.free_energy))
+    return rows
+
+
+def test_batch_equals_loop():
+    model, gen = random_model(9, states=(3, 2), controls=(2, 2), outcomes=(3, 2))
+    seq = [{"m0": torch.randint(0, 3, (4,), generator=gen), "m1": torch.randn(4, 2, generator=gen, dtype=F64)} for _ in range(4)]
+    batched = run_agent(model, seq, 4)
+    for b in range(4):
+        single = run_agent(model, [{k: v[b : b + 1] for k, v in obs.items()} for obs in seq], 1)
+        for rb, rs in zip(batched, single, strict=True):
+            for x, y in zip(rb, rs, strict=True):
+                assert_close(x[b : b + 1], y)
+
+
+def tmaze_pair(batch, seed, selection="stochastic"):
+    w = tmaze()
+    agent = DiscreteAgent(DiscreteModel(w.A, w.B, w.C, w.D), Policies.enumerate([4, 1], 2), w.modalities, batch_size=batch, seed=seed,
+                          settings=DiscreteSettings(action_selection=selection, action_precision=2.0))  # fmt: skip
+    plant = CategoricalProcess(DiscreteModel(w.A, w.B, None, w.D), w.modalities, w.factors, batch_size=batch, trial_length=3)
+    return agent, plant
+
+
+def recorded(agent, plant, steps, seed, reset=True):
+    rec = Recorder()
+    rollout(agent, plant, steps, seed=seed, callbacks=[rec], reset=reset)
+    return rec.data
+
+
+def test_same_seed_same_run_and_checkpoint_resume():
+    a = recorded(*tmaze_pair(5, seed=3), 12, seed=11)
+    b = recorded(*tmaze_pair(5, seed=3), 12, seed=11)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    c = recorded(*tmaze_pair(5, seed=4), 12, seed=11)
+    assert not torch.equal(a["action"], c["action"])
+    agent, plant = tmaze_pair(5, seed=3)
+    first = recorded(agent, plant, 7, seed=11)
+    agent2, plant2 = tmaze_pair(5, seed=99)
+    agent2.load_state_dict(agent.state_dict())
+    plant2.load_state_dict(plant.state_dict())
+    rest = recorded(agent2, plant2, 5, seed=None, reset=False)
+    assert torch.equal(torch.cat([first["action"], rest["action"]]), a["action"])
+    assert torch.equal(torch.cat([first["mu_x/states"], rest["mu_x/states"]]), a["mu_x/states"])
+
+
+def test_tmaze_agent_visits_the_cue_then_the_rewarded_arm():
+    data = recorded(*tmaze_pair(16, seed=0, selection="deterministic"), 15, seed=0)
+    loc, ctx = data["info/location"].reshape(5, 3, 16), data["info/context"].reshape(5, 3, 16)
+    assert (loc[:, 0] == 3).all() and (loc[:, 1] == 1 + ctx[:, 1]).all()
+
+
+def test_grid_world_agent_reaches_the_goal():
+    w = grid_world(5, 5, goal=(4, 3))
+    model = DiscreteModel(w.A, w.B, w.C, w.D)
+    agent = DiscreteAgent(model, Policies.enumerate(model.num_controls, 2), w.modalities, batch_size=2)
+    plant = CategoricalProcess(DiscreteModel(w.A, w.B, None, w.D), w.modalities, w.factors, batch_size=2)
+    data = recorded(agent, plant, 9, seed=0)
+    assert (data["info/cell"][-1] == 4 * 5 + 3).all()
+
+
+def test_hybrid_hooks_predict_outcomes_of_the_next_state():
+    model, gen = random_model(10, states=(3, 2), controls=(2, 1), outcomes=(3, 2))
+    agent = DiscreteAgent(model, Policies.enumerate(model.num_controls, 1), ["m0", "m1"])
+    agent.step({"m0": torch.tensor([1])})
+    s_next = [
+        sum(agent.q_pi[0, p] * model.B[f][0][:, :, agent.policies.actions[p, 0, f]] @ agent.qs[f][0] for p in range(2))
+        for f in range(2)
+    ]
+    for m in range(2):
+        v = [
+            sum(A_of(model, m, o, s) * s_next[0][s[0]] * s_next[1][s[1]] for s in joint_states(model))
+            for o in range(model.num_obs[m])
+        ]
+        assert_close(agent.predicted_outcomes()[m][0], torch.tensor(v, dtype=F64))
+    lev = torch.randn(1, 3, generator=gen, dtype=F64)
+    pred = agent.predicted_outcomes()[0]
+    assert_close(outcome_posterior(pred, lev), torch.softmax(pred.log() + lev, -1))
+
+
+def test_dtype_and_device_moves_keep_the_caches():
+    w = tmaze(dtype=torch.float32)
+    agent = DiscreteAgent(DiscreteModel(w.A, w.B, w.C, w.D, dtype=torch.float32), Policies.enumerate([4, 1], 2), w.modalities)
+    agent.to(F64)
+    out = agent.step({"location": torch.tensor([0])})
+    assert agent.model._A_flat.dtype == F64 and agent.G.dtype == F64 and out.action.tolist() == [[3.0, 0.0]]
+
+
+def test_cli_runs_tmaze_with_the_run_contract(tmp_path):
+    assert main(["run", "tmaze", "--steps", "9", "--out", str(tmp_path), "--no-progress", "--set", "batch_size=2"]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["trials"] == 3 and metrics["cue_then_reward_arm_fraction"] == 1.0
+    assert (tmp_path / "tmaze.png").stat().st_size > 0
+
+
+# ---------------------------------------------------------------------- errors
+def bad(match, **overrides):
+    gen = torch.Generator().manual_seed(0)
+    kw = {
+        "A": [rand_simplex(gen, 3, 2, 2), rand_simplex(gen, 2, 2, 2)],
+        "B": [rand_simplex(gen, 2, 2, 2), rand_simplex(gen, 2, 2, 1)],
+    }
+    kw.update(overrides)
+    with pytest.raises(ValueError, match=match):
+        DiscreteModel(kw.pop("A"), kw.pop("B"), **kw)
+
+
+def test_bad_matrices_name_the_matrix_index_and_column_sums():
+    gen = torch.Generator().manual_seed(1)
+    A1 = rand_simplex(gen, 2, 2, 2)
+    A1[:, 1, 0] *= 1.5
+    bad(r"A\[1\] \(modality 1\): columns must sum to 1.*column \(1, 0\): 1\.5", A=[rand_simplex(gen, 3, 2, 2), A1])
+    B0 = rand_simplex(gen, 2, 2, 2)
+    B0[0, 0, 1] = -0.1
+    bad(r"B\[0\] \(factor 0\): has negative entries", B=[B0, rand_simplex(gen, 2, 2, 1)])
+    B1 = torch.full((2, 2, 1), 0.4)
+    bad(r"B\[1\] \(factor 1\): columns must sum to 1.*0\.8", B=[rand_simplex(gen, 2, 2, 2), B1])
+    bad(r"A\[0\] \(modality 0\): expected shape .*2, 2.* got \(3, 2, 3\)", A=[rand_simplex(gen, 3, 2, 3)])
+    bad(r"D\[1\] \(factor 1\): columns must sum to 1", D=[torch.tensor([0.5, 0.5]), torch.tensor([0.7, 0.7])])
+    bad(r"C\[0\] \(modality 0\): log-preferences must be finite", C=[torch.tensor([0.0, math.nan, 0.0]), torch.zeros(2)])
+    bad(r"C\[1\] \(modality 1\): expected shape", C=[torch.zeros(3), torch.zeros(3)])
+
+
+def test_bad_policies_and_observations():
+    with pytest.raises(ValueError, match=r"actions of factor 1 must lie in \[0, 1\)"):
+        Policies([[[0, 1]]], [2, 1])
+    with pytest.raises(ValueError, match=r"E \(habits\): must sum to 1"):
+        Policies.enumerate([2], 1, habits=torch.tensor([0.5, 0.6]))
+    w = tmaze()
+    agent = DiscreteAgent(DiscreteModel(w.A, w.B, w.C, w.D), Policies.enumerate([4, 1], 1), w.modalities)
+    with pytest.raises(ValueError, match=r"evidence\[1\]: outcome indices must lie in \[0, 3\)"):
+        agent.step({"reward": torch.tensor([3])})
+    with pytest.raises(ValueError, match=r"evidence\[2\]: log-evidence must be \(1, 2\)"):
+        agent.step({"cue": torch.zeros(1, 3)})
+    with pytest.raises(ValueError, match="learn_A needs a model built with pA"):
+        DiscreteAgent(agent.model, agent.policies, w.modalities, settings=DiscreteSettings(learn_A=True))
