@@ -34,7 +34,6 @@ from pcaif.discrete import (
     tmaze,
 )
 from pcaif.rollout import Recorder, rollout
-
 from tests.common import assert_close
 
 #: a mean-field fixed point after many parallel iterations: converged to well below 1e-8 on these mild models
