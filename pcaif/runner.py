@@ -34,11 +34,17 @@ def default_dtype(name: str):
         torch.set_default_dtype(previous)
 
 
-def resolve_config(task: str, overrides: Mapping[str, Any] | None = None):
-    """Dataclass defaults ← ``configs/<task>.yaml`` ← ``overrides``."""
+def resolve_config(task: str, overrides: Mapping[str, Any] | None = None, path: str | Path | None = None):
+    """Dataclass defaults ← ``configs/<task>.yaml`` (or ``path``) ← ``overrides``."""
     cls = get_task(task)
-    path = config_dir() / f"{task}.yaml"
-    return build_config(cls.config_cls, load_yaml(path), dict(overrides or {}), source=f"task '{task}'")
+    layer = load_yaml(Path(path) if path else config_dir() / f"{task}.yaml")
+    layer.pop("task", None)
+    return build_config(cls.config_cls, layer, dict(overrides or {}), source=f"task '{task}'")
+
+
+def task_of_config(path: str | Path, default: str) -> str:
+    """The ``task`` key of a config file (``default`` when it has none)."""
+    return load_yaml(Path(path)).get("task", default)
 
 
 def run_task(
@@ -48,20 +54,29 @@ def run_task(
     out: str | Path | None = None,
     gif: bool = False,
     progress: bool | None = None,
+    config: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run ``task`` (default: the flagship) and write ``config.yaml``, ``metrics.json``, ``tb/``, plots, GIF.
+
+    Args:
+        config: a YAML file to use instead of ``configs/<task>.yaml``.
 
     Returns:
         the metrics written to ``metrics.json``.
     """
     name = task or DEFAULT_TASK
-    cfg = resolve_config(name, overrides)
+    cfg = resolve_config(name, overrides, config)
     out_dir = Path(out) if out else Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "config.yaml").write_text(yaml.safe_dump({"task": name, **to_dict(cfg)}, sort_keys=False))
     started = time.perf_counter()
     with default_dtype(cfg.dtype):
         job = get_task(name)(cfg)
+        if job.trains:
+            metrics = {"task": name, "seed": cfg.seed, **job.train(out_dir, progress)}
+            metrics["wall_s"] = time.perf_counter() - started
+            (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+            return metrics
         agent, plant = job.build()
         agent.to(cfg.device)
         if cfg.compile:

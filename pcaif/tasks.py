@@ -29,11 +29,16 @@ class Task:
     summary: str = ""
     config_cls: type[TaskConfig] = TaskConfig
     extent: float = 1.0  #: half-width of the drawing area (task units)
+    trains: bool = False  #: a training job: the runner calls :meth:`train` instead of a rollout
 
     def __init__(self, cfg: TaskConfig):
         self.cfg = cfg
 
     def build(self) -> tuple[Agent, Plant]:
+        raise NotImplementedError
+
+    def train(self, out_dir: Path, progress: bool | None = None) -> dict[str, Any]:
+        """Training tasks (``trains = True``): run, write under ``out_dir`` (``tb/``, checkpoints), return metrics."""
         raise NotImplementedError
 
     def step_metrics(self, t: int, out: StepOutput, obs: Observation, info: Observation) -> dict[str, torch.Tensor]:
