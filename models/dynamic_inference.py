@@ -200,7 +200,8 @@ class DynamicInferenceTask(Task):
         probs = data["mu_v/arm"][t_len - 1 :: t_len][:count, :, 0]  # (count, B, M): v after each comparison
         followed = data["info/followed"][..., 0].long()  # (T, B), plant step t
         seen = torch.cat([followed[:1], followed[:-1]])  # the motion observed at agent step t
-        votes = torch.nn.functional.one_hot(seen[: count * t_len], len(OBJECTS)).reshape(count, t_len, -1, len(OBJECTS)).sum(1)
+        batch, models = followed.shape[1], len(OBJECTS)
+        votes = torch.nn.functional.one_hot(seen[: count * t_len], models).reshape(count, t_len, batch, models).sum(1)
         return {"probs": probs[1:], "truth": votes.argmax(-1)[1:], "mixed": (votes.max(-1).values < t_len)[1:]}
 
     def metrics(self, data):
