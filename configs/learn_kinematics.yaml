@@ -3,4 +3,4 @@ true_lengths: [100.0, 140.0, 180.0, 80.0]
 samples: 2000
 noise_angle_deg: 0.5
 noise_position: 2.0
-epochs: 60
+epochs: 20

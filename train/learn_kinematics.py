@@ -57,7 +57,7 @@ class LearnKinematicsConfig(TaskConfig):
     data: str = ""
     noise_angle_deg: float = 0.5
     noise_position: float = 2.0
-    epochs: int = 60
+    epochs: int = 20
     minibatch: int = 250
     inference_steps: int = 10
     lr: float = 0.05

@@ -1,0 +1,70 @@
+"""Learning limb lengths from data (issue table: ``length_error_rel_max`` < 0.01 from 2 000 samples).
+
+Oracle: the generating lengths of the dataset.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from pcaif.cli import main
+from pcaif.runner import resolve_config
+from train.learn_kinematics import generate_dataset, load_dataset, save_npz, train
+
+
+def test_recovers_lengths_from_2000_noisy_samples(tmp_path):
+    cfg = resolve_config("learn_kinematics")
+    assert cfg.samples == 2000
+    metrics = train(cfg, tmp_path, progress=False)
+    assert metrics["length_error_rel_max"] < 0.01
+    assert metrics["free_energy_final"] < metrics["free_energy_first"]
+    assert (tmp_path / "checkpoint.pt").exists() and any((tmp_path / "tb").iterdir())
+
+
+def test_a_tiny_dataset_lowers_free_energy_and_error(tmp_path):
+    cfg = resolve_config("learn_kinematics", {"samples": 100, "minibatch": 50, "epochs": 3})
+    metrics = train(cfg, tmp_path, progress=False)
+    assert metrics["free_energy_final"] < metrics["free_energy_first"]
+    assert metrics["length_error_rel_max"] < metrics["length_error_rel_max_first"]
+
+
+def test_npz_and_csv_datasets_round_trip(tmp_path):
+    cfg = resolve_config("learn_kinematics", {"samples": 7})
+    angles, positions = generate_dataset(cfg, torch.Generator().manual_seed(0))
+    save_npz(tmp_path / "d.npz", angles, positions)
+    a, p = load_dataset(tmp_path / "d.npz")
+    assert torch.equal(a, angles) and torch.equal(p, positions)
+    links = angles.shape[1]
+    with (tmp_path / "d.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow([f"theta_{j}" for j in range(links)] + [c for j in range(links) for c in (f"x_{j}", f"y_{j}")])
+        for row_a, row_p in zip(angles.tolist(), positions.tolist(), strict=True):
+            writer.writerow(row_a + [v for xy in row_p for v in xy])
+    a, p = load_dataset(tmp_path / "d.csv")
+    torch.testing.assert_close(a, angles)
+    torch.testing.assert_close(p, positions)
+
+
+def test_bad_dataset_files(tmp_path):
+    np.savez(tmp_path / "bad.npz", angles=np.zeros((3, 4)))
+    with pytest.raises(ValueError, match=r"missing arrays \['positions'\]"):
+        load_dataset(tmp_path / "bad.npz")
+    with pytest.raises(ValueError, match="expected a .npz or .csv file"):
+        load_dataset(tmp_path / "x.txt")
+
+
+def test_pcaif_train_from_a_config_file_with_a_loaded_dataset(tmp_path):
+    cfg = resolve_config("learn_kinematics", {"samples": 60})
+    angles, positions = generate_dataset(cfg, torch.Generator().manual_seed(1))
+    save_npz(tmp_path / "data.npz", angles, positions)
+    config = tmp_path / "job.yaml"
+    config.write_text(f"task: learn_kinematics\ndata: {tmp_path / 'data.npz'}\nepochs: 2\nminibatch: 30\n")
+    assert main(["train", str(config), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["samples"] == 60 and "length_error_rel_max" not in metrics  # no ground truth for loaded data
+    assert main(["train", str(config), "--set", "nope=1"]) == 2
