@@ -207,13 +207,13 @@ class DynamicInferenceTask(Task):
     def metrics(self, data):
         w = self.windows(data)
         if w["truth"].numel() == 0:
-            return {"accuracy": float("nan"), "windows": 0, "accuracy_unmixed": float("nan"), "mean_confidence": float("nan")}
+            return {"accuracy": None, "windows": 0, "accuracy_unmixed": None, "mean_confidence": None}  # too short to score
         correct = (w["probs"].argmax(-1) == w["truth"]).float()  # (W, B)
         unmixed = ~w["mixed"]
         return {
             "accuracy": float(correct.mean()),
             "windows": int(correct.shape[0]),
-            "accuracy_unmixed": float(correct[unmixed].mean()) if unmixed.any() else float("nan"),
+            "accuracy_unmixed": float(correct[unmixed].mean()) if unmixed.any() else None,
             "mean_confidence": float(w["probs"].gather(-1, w["truth"].unsqueeze(-1)).mean()),
         }
 
