@@ -56,5 +56,15 @@ def test_every_task_has_a_config_and_smoke_runs():
     assert {"reach", "track", "affordances"} <= set(tasks)
     for name in tasks:
         assert (config_dir() / f"{name}.yaml").exists(), name
+        if get_task(name).trains:  # training jobs count epochs, not steps
+            continue
         metrics = run_metrics(name, steps=3, batch_size=2)
         assert metrics, name
+
+
+def test_every_training_task_smoke_runs(tmp_path):
+    for name in list_tasks():
+        cls = get_task(name)
+        if cls.trains:
+            metrics = cls(resolve_config(name, {"epochs": 1})).train(tmp_path / name, progress=False)
+            assert metrics["epochs"] == 1, name
