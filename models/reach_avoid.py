@@ -1,6 +1,12 @@
 """``reach_avoid``: a 4-DoF arm reaches a ball while avoiding a square (``fig:example_reachavoid``).
 
 Attraction and repulsion both act in the extrinsic frame (``pcaif.hierarchy``); see ``models/_ie.py``.
+
+Work in progress: with these settings the hand reaches the ball (< 20) only after ~350 steps without
+the obstacle and not at all with it (the reference: step 223, clearance 73). The extrinsic dynamics
+precision of the links that are not attracted acts as a brake on the chain, and the repulsion, which
+acts on those same links, is weak for the same reason: a gated (state-dependent) precision for the
+repulsion is the next thing to try.
 """
 
 from __future__ import annotations
@@ -18,6 +24,11 @@ from ._ie import IEArmConfig, build_ie_arm, reach_metrics
 @dataclasses.dataclass
 class ReachAvoidConfig(IEArmConfig):
     steps: int = 400
+    pi_proprio_vel: float = 0.05
+    pi_vision: float = 0.05
+    pi_objects: float = 4.0
+    pi_dynamics_free: float = 0.03
+    attractor_gain: float = 0.5
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
     targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [280.0, 220.0], "link": -1}])
     obstacles: list[dict] = dataclasses.field(
@@ -28,7 +39,7 @@ class ReachAvoidConfig(IEArmConfig):
 @register_task
 class ReachAvoidTask(Task):
     name = "reach_avoid"
-    summary = "4-DoF IE arm: reach a ball, avoid a square (fig:example_reachavoid)"
+    summary = "4-DoF IE arm: reach a ball, avoid a square (fig:example_reachavoid) [not tuned yet: misses its targets]"
     config_cls = ReachAvoidConfig
 
     @property
