@@ -31,6 +31,7 @@ import torch
 from pcaif import ArmWorld, Intentions, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit, register_task
 from pcaif.config import ConfigError
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit
+from pcaif.plants.base import Observation
 from pcaif.rollout import section
 
 from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
@@ -64,17 +65,17 @@ class DrivenArm:
         self.t = 0
 
     @property
-    def last_observation(self):
+    def last_observation(self) -> Observation:
         return self.world.last_observation
 
     def followed(self, t: int) -> int:
         return sum(t >= s for s in self.switch_steps) % len(self.objects)
 
-    def reset(self, seed: int | None = None):
+    def reset(self, seed: int | None = None) -> Observation:
         self.t = 0
         return self.world.reset(seed)
 
-    def step(self, action: torch.Tensor | None = None):
+    def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
         index = self.followed(self.t)
         target = self.world.objects.position[:, index]  # (B, 2)
         error = torch.atan2(target[:, 1], target[:, 0]) - self.world.angles[:, 0]
