@@ -115,7 +115,6 @@ def test_unknown_task():
         get_task("nope")
 
 
-
 def test_bad_plant_action_and_object():
     _, plant = reach_agent()
     plant.reset(0)
