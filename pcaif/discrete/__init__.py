@@ -15,7 +15,7 @@ Example:
 
 from .action import action_marginals, select_action
 from .agent import NEW_TRIAL, DiscreteAgent, DiscreteSettings
-from .efe import PolicyEvaluation, evaluate_policies, marginal_next_state, policy_posterior, policy_transitions
+from .efe import PolicyEvaluation, PrefixLevel, evaluate_policies, marginal_next_state, policy_posterior, policy_tree
 from .inference import (
     free_energy_terms,
     infer_states,
@@ -29,6 +29,7 @@ from .learning import dirichlet_mean, likelihood_counts, prior_counts, smooth
 from .model import EPS, DiscreteModel
 from .policies import Policies
 from .process import CategoricalProcess
+from .step import StepResult, infer_and_plan
 from .worlds import WorldSpec, grid_world, tmaze
 
 __all__ = [
@@ -40,12 +41,15 @@ __all__ = [
     "DiscreteSettings",
     "Policies",
     "PolicyEvaluation",
+    "PrefixLevel",
+    "StepResult",
     "WorldSpec",
     "action_marginals",
     "dirichlet_mean",
     "evaluate_policies",
     "free_energy_terms",
     "grid_world",
+    "infer_and_plan",
     "infer_states",
     "joint",
     "likelihood_counts",
@@ -53,7 +57,7 @@ __all__ = [
     "marginal_next_state",
     "outcome_posterior",
     "policy_posterior",
-    "policy_transitions",
+    "policy_tree",
     "predict_states",
     "predicted_outcomes",
     "prior_counts",

@@ -7,15 +7,25 @@ import torch
 from .model import log_stable
 from .policies import Policies
 
-__all__ = ["action_marginals", "select_action", "ACTION_MODES"]
+__all__ = ["action_marginals", "first_actions", "select_action", "ACTION_MODES"]
 
 ACTION_MODES = ("deterministic", "stochastic")
 
 
-def action_marginals(q_pi: torch.Tensor, policies: Policies) -> list[torch.Tensor]:
-    """``p(u_f) = Σ_π q(π) [π_{0,f} = u]``: ``F`` tensors ``(B, U_f)`` from ``q(π) (B, P)``."""
-    first = policies.actions[:, 0].to(q_pi.device)  # (P, F)
-    return [q_pi @ torch.nn.functional.one_hot(first[:, f], u).to(q_pi.dtype) for f, u in enumerate(policies.num_controls)]
+def first_actions(policies: Policies, dtype: torch.dtype) -> list[torch.Tensor]:
+    """One-hot first actions of every policy: ``F`` tensors ``(P, U_f)``."""
+    first = policies.actions[:, 0]  # (P, F)
+    return [torch.nn.functional.one_hot(first[:, f], u).to(dtype) for f, u in enumerate(policies.num_controls)]
+
+
+def action_marginals(q_pi: torch.Tensor, policies: Policies, onehots: list[torch.Tensor] | None = None) -> list[torch.Tensor]:
+    """``p(u_f) = Σ_π q(π) [π_{0,f} = u]``: ``F`` tensors ``(B, U_f)`` from ``q(π) (B, P)``.
+
+    Args:
+        onehots: :func:`first_actions` of ``policies``, if already computed.
+    """
+    onehots = first_actions(policies, q_pi.dtype) if onehots is None else onehots
+    return [q_pi @ h.to(q_pi.device) for h in onehots]
 
 
 def select_action(

@@ -15,12 +15,13 @@ import torch
 from torch import nn
 
 from ..core.agent import StepOutput
-from .action import ACTION_MODES, action_marginals, select_action
-from .efe import PolicyEvaluation, evaluate_policies, marginal_next_state, policy_posterior, policy_transitions
-from .inference import DEFAULT_ITERATIONS, free_energy_terms, infer_states, outcome_posterior, predict_states, predicted_outcomes
+from .action import ACTION_MODES, first_actions, select_action
+from .efe import marginal_next_state, policy_tree
+from .inference import DEFAULT_ITERATIONS, outcome_posterior, predict_states, predicted_outcomes
 from .learning import dirichlet_mean, likelihood_counts, prior_counts, smooth
 from .model import DiscreteModel
 from .policies import Policies
+from .step import StepResult, infer_and_plan
 
 __all__ = ["DiscreteAgent", "DiscreteSettings", "NEW_TRIAL"]
 
@@ -169,11 +170,15 @@ class DiscreteAgent(nn.Module):
         return super()._apply(fn, recurse)
 
     def compile_update(self, **compile_kwargs) -> DiscreteAgent:
-        """Use a ``torch.compile``-d policy evaluation from now on (the expensive part of a step)."""
-        self._evaluate = torch.compile(evaluate_policies, **compile_kwargs)
+        """Use a ``torch.compile``-d :func:`~pcaif.discrete.step.infer_and_plan` from now on.
+
+        The same computation; the first steps pay the compilation (seconds), later ones save the eager
+        per-operation overhead, which dominates at small batch sizes.
+        """
+        self._infer_and_plan = torch.compile(infer_and_plan, **compile_kwargs)
         return self
 
-    _evaluate = staticmethod(evaluate_policies)
+    _infer_and_plan = staticmethod(infer_and_plan)
 
     # ------------------------------------------------------------------ the step
     def evidence(self, obs: Mapping[str, torch.Tensor]) -> list[torch.Tensor | None]:
@@ -187,41 +192,41 @@ class DiscreteAgent(nn.Module):
         return out
 
     def step(self, obs: Mapping[str, torch.Tensor]) -> StepOutput:
-        """One perception–planning–action cycle; returns ``(F (B,), terms, action (B, F) as floats)``."""
+        """One perception–planning–action cycle; returns ``(F (B,), terms, action (B, F) as floats)``.
+
+        ``A`` (with ``learn_A``) is updated after planning, so the new counts act from the next step.
+        """
         evidence = self.evidence(obs)
         if obs.get(NEW_TRIAL) is not None:
             self._start_trials(obs[NEW_TRIAL].bool())
         prior = self.prior
-        qs = infer_states(self.model, evidence, prior, self.settings.iterations)
-        complexity, inaccuracy = free_energy_terms(self.model, qs, prior, evidence)
-        if self.settings.learn_A:
-            self._learn_A(evidence, prior, qs)
-        evaluation = self.plan(qs)
-        q_pi = policy_posterior(evaluation.G, self.policies.habits, self.settings.gamma)
-        action = select_action(
-            action_marginals(q_pi, self.policies),
-            self.settings.action_selection,
-            self.settings.action_precision,
-            self.generator,
-        )
-        self._store(qs, q_pi, evaluation, action)
-        terms = {f"{self.name}/complexity": complexity, f"{self.name}/inaccuracy": inaccuracy}
-        return StepOutput(complexity + inaccuracy, terms, action.to(qs[0].dtype))
+        r = self.infer(prior, evidence)
+        s = self.settings
+        action = select_action(r.marginals, s.action_selection, s.action_precision, self.generator)
+        if s.learn_A:
+            self._learn_A(evidence, prior, r.qs)
+        self._store(r, action)
+        terms = {f"{self.name}/complexity": r.complexity, f"{self.name}/inaccuracy": r.inaccuracy}
+        return StepOutput(r.complexity + r.inaccuracy, terms, action.to(r.q_pi.dtype))
 
-    def plan(self, qs: Sequence[torch.Tensor]) -> PolicyEvaluation:
-        """Risk, ambiguity and first predicted states of every policy from the posterior ``qs``."""
+    def infer(self, prior: Sequence[torch.Tensor], evidence: Sequence[torch.Tensor | None]) -> StepResult:
+        """States, ``G``, ``q(π)`` and action marginals from ``prior`` and ``evidence``; changes nothing."""
         if self._transitions is None:
-            self._transitions = policy_transitions(self.model, self.policies)
-        return self._evaluate(self.model, qs, self.policies, self._transitions)
+            self._transitions = policy_tree(self.model, self.policies)
+            self._onehots = first_actions(self.policies, self.model.dtype)
+        s = self.settings
+        return self._infer_and_plan(
+            self.model, self.policies, prior, evidence, s.gamma, s.iterations, self._transitions, self._onehots
+        )
 
-    def _store(self, qs, q_pi, evaluation: PolicyEvaluation, action) -> None:
-        self._set_list("qs", qs)
-        self._set_list("next_state", marginal_next_state(q_pi, evaluation.next_states))
-        self._set_list("prior", predict_states(self.model, qs, action))
-        self.q_pi, self.G, self.action = q_pi, evaluation.G, action
+    def _store(self, r: StepResult, action: torch.Tensor) -> None:
+        self._set_list("qs", r.qs)
+        self._set_list("next_state", marginal_next_state(r.q_pi, r.evaluation.next_states))
+        self._set_list("prior", predict_states(self.model, r.qs, action))
+        self.q_pi, self.G, self.action = r.q_pi, r.evaluation.G, action
         self.t += 1
         if self.settings.learn_D:
-            self._history.append(([q.clone() for q in qs], action.clone()))
+            self._history.append(([q.clone() for q in r.qs], action.clone()))
 
     # ------------------------------------------------------------------ trials and learning
     def _start_trials(self, new: torch.Tensor) -> None:

@@ -17,11 +17,11 @@ from typing import NamedTuple
 
 import torch
 
-from .inference import _contract, joint
+from .inference import joint
 from .model import DiscreteModel, log_stable
 from .policies import Policies
 
-__all__ = ["PolicyEvaluation", "policy_transitions", "evaluate_policies", "policy_posterior", "marginal_next_state"]
+__all__ = ["PolicyEvaluation", "PrefixLevel", "policy_tree", "evaluate_policies", "policy_posterior", "marginal_next_state"]
 
 
 class PolicyEvaluation(NamedTuple):
@@ -35,54 +35,88 @@ class PolicyEvaluation(NamedTuple):
         return self.risk + self.ambiguity
 
 
-def policy_transitions(model: DiscreteModel, policies: Policies) -> list[list[torch.Tensor]]:
-    """The transition matrices each policy applies: ``[τ][f]`` → ``(B_m, P, S_f, S_f)``.
+class PrefixLevel(NamedTuple):
+    """The distinct action prefixes of length ``τ + 1`` (``K`` of them) of a policy set."""
 
+    parent: torch.Tensor  #: ``(K,)`` index of each prefix's own prefix at the level before (zeros at ``τ = 0``)
+    index: torch.Tensor  #: ``(P,)`` the prefix of every policy
+    transitions: list[torch.Tensor]  #: per factor, the prefix's last transition, transposed: ``(K, S, S)`` or ``(B, K, S, S)``
+
+
+def policy_tree(model: DiscreteModel, policies: Policies) -> list[PrefixLevel]:
+    """The policies as a tree of shared prefixes, one :class:`PrefixLevel` per future step.
+
+    Policies that begin alike predict the same states until they part, so each distinct prefix is
+    rolled forward once: with all ``U^T`` sequences, ``U + U² + … + U^T`` predictions instead of
+    ``T U^T``. Transitions are stored transposed for right-multiplication, ``M[k, s, s'] = B[s', s, u_k]``.
     Depends only on ``B`` and the policies, so an agent computes it once.
     """
     acts = policies.actions.to(model.B_0.device)
-    return [[bt[:, acts[:, t, f]] for f, bt in enumerate(model._B_T)] for t in range(policies.horizon)]
+    levels, previous = [], torch.zeros(policies.num_policies, dtype=torch.long, device=acts.device)
+    for t in range(policies.horizon):
+        prefixes, index = torch.unique(acts[:, : t + 1].flatten(1), dim=0, return_inverse=True)
+        first = torch.zeros(len(prefixes), dtype=torch.long, device=acts.device).scatter_(
+            0, index, torch.arange(len(index), device=acts.device)
+        )
+        last = acts[first, t]  # (K, F): the action each prefix ends with
+        mats = [bt[:, last[:, f]].transpose(-1, -2).contiguous() for f, bt in enumerate(model._B_T)]
+        levels.append(PrefixLevel(previous[first], index, [m[0] if m.shape[0] == 1 else m for m in mats]))
+        previous = index
+    return levels
 
 
-def _transition(mats: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-    """``mats (B_m, P, S, S)`` applied to ``s (B, P, S)``."""
-    if mats.shape[0] == 1:
-        return torch.einsum("pij,bpj->bpi", mats[0], s)
-    return (mats @ s.unsqueeze(-1)).squeeze(-1)
+def _transition(M: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+    """``s (K, B, S)`` through the transposed transitions ``M`` of :func:`policy_tree`: ``(K, B, S)``."""
+    if M.dim() == 3:
+        return torch.bmm(s, M)
+    return torch.einsum("pbj,bpji->pbi", s, M)
+
+
+def _per_policy(x: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
+    """``x (P, B, N)`` against ``M (B_m, N, K)``, ``B_m ∈ {1, B}``: ``(P, B, K)``."""
+    if M.shape[0] == 1:
+        return x @ M[0]
+    return (x.transpose(0, 1) @ M).transpose(0, 1)
 
 
 def _step_terms(model: DiscreteModel, s: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Risk and ambiguity ``(B, P)`` of one future step with factorised states ``(B, P, S_f)``."""
-    j = joint(s)  # (B, P, N)
-    v = _contract(j, model._A_flat)  # (B, P, ΣO): every modality's A s
-    risk = (v * (log_stable(v) - model._log_C.unsqueeze(1))).sum(-1)
-    H = model._ambiguity
-    ambiguity = j @ H[0] if H.shape[0] == 1 else (j * H.unsqueeze(1)).sum(-1)
-    return risk, ambiguity
+    """One future step with factorised states ``(P, B, S_f)``: ``Σ_o v ln v (P, B)`` and the state costs
+    ``(P, B, 2)`` = ``[s·H_A, s·A_flatᵀ ln σ(C)]``, so that risk = first − costs[1] and ambiguity = costs[0]."""
+    j = joint(s)  # (P, B, N)
+    v = _per_policy(j, model._A_flat_T)  # (P, B, ΣO): every modality's A s
+    return torch.xlogy(v, v).sum(-1), _per_policy(j, model._state_costs)
 
 
 def evaluate_policies(
     model: DiscreteModel,
     qs: Sequence[torch.Tensor],
     policies: Policies,
-    transitions: list[list[torch.Tensor]] | None = None,
+    tree: list[PrefixLevel] | None = None,
 ) -> PolicyEvaluation:
     """Risk and ambiguity of every policy from the current posterior ``qs`` (``F`` tensors ``(B, S_f)``).
 
+    Each distinct action prefix is rolled forward once (:func:`policy_tree`); states are laid out
+    ``(K, B, S_f)`` so that each transition is one batched matrix product.
+
     Args:
-        transitions: :func:`policy_transitions` of ``model`` and ``policies``, if already computed.
+        tree: :func:`policy_tree` of ``model`` and ``policies``, if already computed.
     """
-    transitions = policy_transitions(model, policies) if transitions is None else transitions
-    P = policies.num_policies
-    s = [q.unsqueeze(1).expand(-1, P, -1) for q in qs]  # (B, P, S_f)
-    risk = ambiguity = 0.0
-    next_states = None
-    for mats in transitions:
-        s = [_transition(m, q) for m, q in zip(mats, s, strict=True)]
-        next_states = s if next_states is None else next_states
-        r, a = _step_terms(model, s)
-        risk, ambiguity = risk + r, ambiguity + a
-    return PolicyEvaluation(risk, ambiguity, next_states)
+    tree = policy_tree(model, policies) if tree is None else tree
+    s = [q.unsqueeze(0) for q in qs]  # (1, B, S_f): the root
+    negentropy = costs = next_states = None
+    for level in tree:
+        s = [_transition(m, q.index_select(0, level.parent)) for m, q in zip(level.transitions, s, strict=True)]
+        n, c = _step_terms(model, s)  # (K, B), (K, B, 2)
+        if next_states is None:
+            next_states = s
+        else:  # accumulate along the tree: each prefix adds its last step to its parent's sum
+            n, c = n + negentropy.index_select(0, level.parent), c + costs.index_select(0, level.parent)
+        negentropy, costs = n, c
+    last = tree[-1].index
+    risk = (negentropy - costs[..., 1]).index_select(0, last).T
+    ambiguity = costs[..., 0].index_select(0, last).T
+    first = tree[0].index
+    return PolicyEvaluation(risk, ambiguity, [x.index_select(0, first).transpose(0, 1) for x in next_states])
 
 
 def policy_posterior(G: torch.Tensor, habits: torch.Tensor, gamma: float | torch.Tensor = 1.0) -> torch.Tensor:
@@ -97,4 +131,4 @@ def policy_posterior(G: torch.Tensor, habits: torch.Tensor, gamma: float | torch
 
 def marginal_next_state(q_pi: torch.Tensor, next_states: Sequence[torch.Tensor]) -> list[torch.Tensor]:
     """``s_{τ+1} = Σ_π q(π) s_{π,τ+1}``: ``F`` tensors ``(B, S_f)`` (the state the hybrid interface predicts from)."""
-    return [torch.einsum("bp,bps->bs", q_pi, s) for s in next_states]
+    return [(q_pi.unsqueeze(1) @ s).squeeze(1) for s in next_states]

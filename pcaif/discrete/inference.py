@@ -29,7 +29,9 @@ __all__ = [
     "joint",
     "log_likelihood",
     "infer_states",
+    "posterior",
     "free_energy_terms",
+    "free_energy_from_log_likelihood",
     "predict_states",
     "predicted_outcomes",
     "outcome_posterior",
@@ -69,11 +71,10 @@ def log_likelihood(model: DiscreteModel, evidence: Evidence, batch_size: int) ->
     """
     if len(evidence) != model.num_modalities:
         raise ValueError(f"evidence: expected {model.num_modalities} modalities, got {len(evidence)}")
-    total = torch.zeros(batch_size, *model.num_states, dtype=model.dtype, device=model.B_0.device)
-    for m, e in enumerate(evidence):
-        if e is not None:
-            total = total + _modality_log_likelihood(model, m, e, batch_size)
-    return total
+    terms = [_modality_log_likelihood(model, m, e, batch_size) for m, e in enumerate(evidence) if e is not None]
+    if not terms:
+        return torch.zeros(batch_size, *model.num_states, dtype=model.dtype, device=model.B_0.device)
+    return terms[0] if len(terms) == 1 else torch.stack(terms).sum(0)
 
 
 def _modality_log_likelihood(model: DiscreteModel, m: int, e: torch.Tensor, batch_size: int) -> torch.Tensor:
@@ -86,7 +87,7 @@ def _modality_log_likelihood(model: DiscreteModel, m: int, e: torch.Tensor, batc
         return torch.logsumexp(lev + log_a, dim=1)
     if e.shape != (batch_size,):
         raise ValueError(f"evidence[{m}]: outcome indices must be ({batch_size},), got {tuple(e.shape)}")
-    if (e < 0).any() or (e >= n_out).any():
+    if not ((e >= 0) & (e < n_out)).all():
         raise ValueError(f"evidence[{m}]: outcome indices must lie in [0, {n_out}), got {e.min().item()}..{e.max().item()}")
     e = e.long()
     return log_a[0][e] if log_a.shape[0] == 1 else log_a[torch.arange(batch_size, device=e.device), e]
@@ -119,15 +120,18 @@ def infer_states(
         prior: the empirical prior, ``F`` tensors ``(B, S_f)`` (``D`` at the first step, ``B_u s`` later).
         iterations: fixed-point iterations when ``F > 1``.
     """
-    batch = prior[0].shape[0]
-    ll = log_likelihood(model, evidence, batch)
+    return posterior(log_likelihood(model, evidence, prior[0].shape[0]), prior, iterations)
+
+
+def posterior(ll: torch.Tensor, prior: Sequence[torch.Tensor], iterations: int = DEFAULT_ITERATIONS) -> list[torch.Tensor]:
+    """:func:`infer_states` from the log-likelihood ``ll (B, S_1, …, S_F)`` (:func:`log_likelihood`)."""
     log_prior = [log_stable(p) for p in prior]
-    if model.num_factors == 1:
+    if len(prior) == 1:
         return [torch.softmax(ll + log_prior[0], -1)]
     log_q = [torch.zeros_like(p) for p in log_prior]
     for _ in range(iterations):
         qs = [torch.softmax(lq, -1) for lq in log_q]
-        log_q = [_expect_except(ll, qs, f) + log_prior[f] for f in range(model.num_factors)]
+        log_q = [_expect_except(ll, qs, f) + log_prior[f] for f in range(len(prior))]
     return [torch.softmax(lq, -1) for lq in log_q]
 
 
@@ -138,9 +142,15 @@ def free_energy_terms(
 
     ``complexity = Σ_f KL[q(s^f) ‖ prior_f]``, ``inaccuracy = −E_{q(s)}[ln p(o | s)]``.
     """
+    return free_energy_from_log_likelihood(qs, prior, log_likelihood(model, evidence, qs[0].shape[0]))
+
+
+def free_energy_from_log_likelihood(
+    qs: Sequence[torch.Tensor], prior: Sequence[torch.Tensor], ll: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`free_energy_terms` from the log-likelihood ``ll (B, S_1, …, S_F)``."""
     complexity = sum((q * (log_stable(q) - log_stable(p))).sum(-1) for q, p in zip(qs, prior, strict=True))
-    ll = log_likelihood(model, evidence, qs[0].shape[0]).flatten(1)
-    return complexity, -(joint(qs) * ll).sum(-1)
+    return complexity, -(joint(qs) * ll.flatten(1)).sum(-1)
 
 
 def predict_states(model: DiscreteModel, qs: Sequence[torch.Tensor], action: torch.Tensor) -> list[torch.Tensor]:

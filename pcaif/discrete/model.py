@@ -153,7 +153,9 @@ class DiscreteModel(nn.Module):
         Caches: ``log_A`` (per modality, ``ln max(A, EPS)``); ``A_flat`` ``(B_m, ΣO, N)``, every modality's
         likelihood over the joint state, stacked along the outcome axis; ``ambiguity`` ``(B_m, N)``,
         ``H_A = Σ_m −diag(A_mᵀ ln A_m)`` (``eq:exp``); ``log_C`` ``(B_m, ΣO)``, the stacked
-        ``ln σ(C_m)``; ``B_T`` (per factor ``(B_m, U_f, S_f, S_f)``, one transition matrix per action).
+        ``ln σ(C_m)``; ``B_T`` (per factor ``(B_m, U_f, S_f, S_f)``, one transition matrix per action);
+        ``state_costs`` ``(B_m, N, 2)``, ``[H_A, A_flatᵀ ln σ(C)]``, so that risk and ambiguity of a state
+        distribution ``s`` follow from ``Σ v ln v`` and one product ``s · state_costs``.
         """
         A, n = self.A, self.num_joint_states
         self._log_A = [log_stable(a) for a in A]
@@ -163,6 +165,10 @@ class DiscreteModel(nn.Module):
         c_batch = max(c.shape[0] for c in self.C)
         self._log_C = torch.cat([torch.log_softmax(c, -1).expand(c_batch, -1) for c in self.C], 1)
         self._B_T = [b.permute(0, 3, 1, 2).contiguous() for b in self.B]
+        self._A_flat_T = self._A_flat.transpose(1, 2).contiguous()  # (B_m, N, ΣO)
+        batch = max(batch, c_batch)
+        preference = (self._A_flat_T @ self._log_C.unsqueeze(-1)).squeeze(-1)  # (B_m, N): A_flatᵀ ln σ(C)
+        self._state_costs = torch.stack([self._ambiguity.expand(batch, n), preference.expand(batch, n)], -1)  # (B_m, N, 2)
 
     def set_A(self, A: Sequence[torch.Tensor], pA: Sequence[torch.Tensor] | None = None) -> None:
         """Replace the likelihoods (and their counts), e.g. after learning; shapes as in the constructor."""

@@ -1,0 +1,55 @@
+"""One inference-and-planning pass as a pure function of the model, the prior and the evidence.
+
+The agent calls it once a step (eagerly, or ``torch.compile``-d by :meth:`DiscreteAgent.compile_update`);
+everything random (action sampling) and everything stateful (storage, learning) stays outside.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import torch
+
+from .action import action_marginals
+from .efe import PolicyEvaluation, PrefixLevel, evaluate_policies, policy_posterior
+from .inference import Evidence, free_energy_from_log_likelihood, log_likelihood, posterior
+from .model import DiscreteModel
+from .policies import Policies
+
+__all__ = ["StepResult", "infer_and_plan"]
+
+
+class StepResult(NamedTuple):
+    qs: list[torch.Tensor]  #: ``F`` posterior marginals ``(B, S_f)``
+    complexity: torch.Tensor  #: ``(B,)``
+    inaccuracy: torch.Tensor  #: ``(B,)``
+    evaluation: PolicyEvaluation  #: risk, ambiguity ``(B, P)`` and first predicted states
+    q_pi: torch.Tensor  #: ``(B, P)``
+    marginals: list[torch.Tensor]  #: ``F`` action marginals ``(B, U_f)``
+
+
+def infer_and_plan(
+    model: DiscreteModel,
+    policies: Policies,
+    prior: Sequence[torch.Tensor],
+    evidence: Evidence,
+    gamma: float,
+    iterations: int,
+    tree: list[PrefixLevel] | None = None,
+    onehots: list[torch.Tensor] | None = None,
+) -> StepResult:
+    """State inference (the update after ``eq:disc_fe``), ``G`` (``eq:exp``), ``q(π)`` and the action marginals.
+
+    Args:
+        prior: empirical prior ``F × (B, S_f)``; evidence: per modality an index, a log-evidence or ``None``.
+        gamma: policy precision; iterations: fixed-point iterations of the multi-factor state update.
+        tree, onehots: :func:`~pcaif.discrete.policy_tree` and
+            :func:`~pcaif.discrete.action.first_actions`, if already computed.
+    """
+    ll = log_likelihood(model, evidence, prior[0].shape[0])
+    qs = posterior(ll, prior, iterations)
+    complexity, inaccuracy = free_energy_from_log_likelihood(qs, prior, ll)
+    evaluation = evaluate_policies(model, qs, policies, tree)
+    q_pi = policy_posterior(evaluation.G, policies.habits, gamma)
+    return StepResult(qs, complexity, inaccuracy, evaluation, q_pi, action_marginals(q_pi, policies, onehots))
