@@ -31,8 +31,10 @@ class IEArmConfig(ArmTaskConfig):
     pi_extrinsic: ``Π_e`` of the IE link; pi_vision: of the observed link positions;
     pi_objects, pi_objects_vel: of the observed object positions and velocities;
     pi_dynamics: ``Πₓ`` of the extrinsic attractors on the attracted links' positions;
-    pi_dynamics_free: ``Πₓ`` of every other extrinsic entry (other links, orientations), whose
-    dynamics say "no motion" unless a repulsion acts: a small value lets the chain follow the hand;
+    pi_dynamics_free: ``Πₓ`` of the other links' positions, whose dynamics say "no motion" unless a
+    repulsion acts: a small value lets the chain follow the hand;
+    pi_dynamics_orientation: ``Πₓ`` of every link's orientation (no motion unless attracted): it damps
+    the otherwise free orientation entries of the extrinsic frames;
     attractor_gain, repulsion_gain, repulsion_margin:
     the attractors (the margin is added to an obstacle's radius).
     link_orders: 2 links the extrinsic velocities to the intrinsic ones too (``IELink``); 1 is the paper's.
@@ -52,6 +54,7 @@ class IEArmConfig(ArmTaskConfig):
     pi_objects_vel: float = 1.0
     pi_dynamics: float = 1.0
     pi_dynamics_free: float = 0.01
+    pi_dynamics_orientation: float = 0.01
     attractor_gain: float = 1.0
     repulsion_gain: float = 1.0
     repulsion_margin: float = 20.0
@@ -62,7 +65,14 @@ class IEArmConfig(ArmTaskConfig):
     def validate(self) -> None:
         super().validate()
         self.require_positive(
-            "pi_extrinsic", "pi_vision", "pi_objects", "pi_objects_vel", "pi_dynamics", "pi_dynamics_free", "cause_rate"
+            "pi_extrinsic",
+            "pi_vision",
+            "pi_objects",
+            "pi_objects_vel",
+            "pi_dynamics",
+            "pi_dynamics_free",
+            "pi_dynamics_orientation",
+            "cause_rate",
         )
         self.body()  # raises on a bad spec
 
@@ -97,6 +107,7 @@ def build_ie_arm(cfg: IEArmConfig):
     init = torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0)  # (1, L)
     pi_dyn = torch.full((1, 1, links, 4), cfg.pi_dynamics_free)  # (orders - 1, E, L, 4)
     attracted = sorted({j for j in target_links if j >= 0})
+    pi_dyn[..., 2:] = cfg.pi_dynamics_orientation
     pi_dyn[0, 0, attracted, :2] = cfg.pi_dynamics
     unit_i, unit_e = ie_units(
         ie,

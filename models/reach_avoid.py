@@ -6,7 +6,9 @@ Work in progress: with these settings the hand reaches the ball (< 20) only afte
 the obstacle and not at all with it (the reference: step 223, clearance 73). The extrinsic dynamics
 precision of the links that are not attracted acts as a brake on the chain, and the repulsion, which
 acts on those same links, is weak for the same reason: a gated (state-dependent) precision for the
-repulsion is the next thing to try.
+repulsion is the next thing to try. For a single link, braking the orientation entries instead
+(``pi_dynamics_orientation`` 1) damps the reach well (within 20 at step 39, final 0.01); for a chain it
+brakes the whole chain.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ class ReachAvoidConfig(IEArmConfig):
     pi_vision: float = 0.05
     pi_objects: float = 4.0
     pi_dynamics_free: float = 0.03
+    pi_dynamics_orientation: float = 0.03
     attractor_gain: float = 0.5
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
     targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [280.0, 220.0], "link": -1}])
