@@ -16,8 +16,8 @@ from torch import nn
 
 from ..core.agent import StepOutput
 from .action import ACTION_MODES, first_actions, select_action
-from .efe import marginal_next_state, policy_tree
-from .inference import DEFAULT_ITERATIONS, outcome_posterior, predict_states, predicted_outcomes
+from .efe import policy_tree
+from .inference import DEFAULT_ITERATIONS, check_evidence, outcome_posterior, predicted_outcomes
 from .learning import dirichlet_mean, likelihood_counts, prior_counts, smooth
 from .model import DiscreteModel
 from .policies import Policies
@@ -118,50 +118,55 @@ class DiscreteAgent(nn.Module):
             pD = [p.expand(batch_size, *p.shape[1:]).clone() for p in m.pD]
             m.set_D([dirichlet_mean(p) for p in pD], pD)
 
-    def _set_list(self, name: str, tensors: Sequence[torch.Tensor]) -> None:
-        for i, t in enumerate(tensors):
-            setattr(self, f"{name}_{i}", t)
+    def _put(self, **tensors: torch.Tensor) -> None:
+        """Replace registered buffers (the per-step fast path of ``setattr``; the names already exist)."""
+        self._buffers.update(tensors)
 
-    def _get_list(self, name: str) -> list[torch.Tensor]:
-        return [getattr(self, f"{name}_{i}") for i in range(self.model.num_factors)]
+    def _split(self, name: str) -> list[torch.Tensor]:
+        return list(self._buffers[name].split(self.model.num_states, -1))
 
     @property
     def qs(self) -> list[torch.Tensor]:
         """Posterior marginals over the current state, ``F`` tensors ``(B, S_f)``."""
-        return self._get_list("qs")
+        return self._split("states")
 
     @property
     def prior(self) -> list[torch.Tensor]:
         """Empirical prior of the next state inference, ``F`` tensors ``(B, S_f)``."""
-        return self._get_list("prior")
+        return self._split("prior_states")
 
     @property
     def next_state(self) -> list[torch.Tensor]:
         """Marginal predicted next state ``Σ_π q(π) s_{π,τ+1}``, ``F`` tensors ``(B, S_f)``."""
-        return self._get_list("next_state")
+        return self._split("next_states")
 
     def reset(self, batch_size: int | None = None) -> None:
-        """Beliefs to ``D``, ``q(π)`` to the habits, the generator to ``seed``, the trial history emptied."""
+        """Beliefs to ``D``, ``q(π)`` to the habits, the generator to ``seed``, the trial history emptied.
+
+        Buffers (all in ``state_dict``): ``states``, ``prior_states``, ``next_states`` ``(B, ΣS_f)`` (the
+        factor marginals side by side), ``q_pi`` and ``G`` ``(B, P)``, ``action`` ``(B, F)``.
+        """
         B = self.batch_size if batch_size is None else batch_size
-        D = [d.expand(B, -1).clone() for d in self.model.D]
-        for name in ("qs", "prior", "next_state"):
-            for f, d in enumerate(D):
-                self.register_buffer(f"{name}_{f}", d.clone())
+        D = torch.cat([d.expand(B, -1) for d in self.model.D], -1)
+        for name in ("states", "prior_states", "next_states"):
+            self.register_buffer(name, D.clone())
         P = self.policies.num_policies
-        self.register_buffer("q_pi", self.policies.habits.to(D[0]).expand(B, P).clone())
-        self.register_buffer("G", torch.zeros(B, P, dtype=D[0].dtype, device=D[0].device))
-        self.register_buffer("action", torch.zeros(B, self.model.num_factors, dtype=torch.long, device=D[0].device))
-        self.register_buffer("t", torch.zeros((), dtype=torch.long))
+        self.register_buffer("q_pi", self.policies.habits.to(D).expand(B, P).clone())
+        self.register_buffer("G", torch.zeros(B, P, dtype=D.dtype, device=D.device))
+        self.register_buffer("action", torch.zeros(B, self.model.num_factors, dtype=torch.long, device=D.device))
+        self.t = 0
         self.generator.manual_seed(self.seed)
         self._history: list[tuple[list[torch.Tensor], torch.Tensor]] = []
 
     def get_extra_state(self) -> dict:
         return {
+            "t": self.t,
             "generator": self.generator.get_state(),
             "history": [([q.clone() for q in qs], a.clone()) for qs, a in self._history],
         }
 
     def set_extra_state(self, state: dict) -> None:
+        self.t = state["t"]
         self.generator.set_state(state["generator"])
         self._history = [([q.clone() for q in qs], a.clone()) for qs, a in state["history"]]
 
@@ -182,13 +187,9 @@ class DiscreteAgent(nn.Module):
 
     # ------------------------------------------------------------------ the step
     def evidence(self, obs: Mapping[str, torch.Tensor]) -> list[torch.Tensor | None]:
-        """Per modality the observation under its key (outcome index or log-evidence), or ``None``."""
-        out = []
-        for m, key in enumerate(self.modalities):
-            e = obs.get(key)
-            if e is not None and e.is_floating_point() and torch.isnan(e).any():
-                raise ValueError(f"observation '{key}' (modality {m}): log-evidence contains NaN")
-            out.append(e)
+        """Per modality the observation under its key (outcome index or log-evidence) or ``None``, checked."""
+        out = [obs.get(key) for key in self.modalities]
+        check_evidence(self.model, out, self.batch_size)
         return out
 
     def step(self, obs: Mapping[str, torch.Tensor]) -> StepOutput:
@@ -220,10 +221,10 @@ class DiscreteAgent(nn.Module):
         )
 
     def _store(self, r: StepResult, action: torch.Tensor) -> None:
-        self._set_list("qs", r.qs)
-        self._set_list("next_state", marginal_next_state(r.q_pi, r.evaluation.next_states))
-        self._set_list("prior", predict_states(self.model, r.qs, action))
-        self.q_pi, self.G, self.action = r.q_pi, r.evaluation.G, action
+        rows = torch.arange(action.shape[0], device=action.device)
+        prior = torch.cat([p[rows, u] for p, u in zip(r.priors_by_action, action.T, strict=True)], -1)
+        self._put(states=torch.cat(r.qs, -1), prior_states=prior, next_states=torch.cat(r.next_state, -1))
+        self._put(q_pi=r.q_pi, G=r.evaluation.G, action=action)
         self.t += 1
         if self.settings.learn_D:
             self._history.append(([q.clone() for q in r.qs], action.clone()))
@@ -237,8 +238,8 @@ class DiscreteAgent(nn.Module):
             if not new.all():
                 raise ValueError("learn_D needs trials that start at the same step for the whole batch")
             self.end_trial()
-        prior = [torch.where(new.unsqueeze(-1), d.expand_as(p), p) for d, p in zip(self.model.D, self.prior, strict=True)]
-        self._set_list("prior", prior)
+        D = torch.cat([d.expand(new.shape[0], -1) for d in self.model.D], -1)
+        self._put(prior_states=torch.where(new.unsqueeze(-1), D, self.prior_states))
 
     def end_trial(self) -> None:
         """Learn ``D`` from the first state of the trial just ended, smoothed over the trial; forget the trial."""
@@ -267,8 +268,8 @@ class DiscreteAgent(nn.Module):
         """``{"states", "next_states": (B, ΣS_f) concatenated marginals, "policies": q(π) (B, P),
         "expected_free_energy": G (B, P)}``, each as ``(tensor, None)`` for the :class:`~pcaif.Recorder`."""
         return {
-            "states": (torch.cat(self.qs, -1), None),
-            "next_states": (torch.cat(self.next_state, -1), None),
+            "states": (self.states, None),
+            "next_states": (self.next_states, None),
             "policies": (self.q_pi, None),
             "expected_free_energy": (self.G, None),
         }

@@ -28,6 +28,7 @@ __all__ = [
     "Evidence",
     "joint",
     "log_likelihood",
+    "check_evidence",
     "infer_states",
     "posterior",
     "free_energy_terms",
@@ -63,32 +64,46 @@ def _contract(x: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
     return (x.reshape(B, -1, N) @ M.transpose(1, 2)).reshape(*x.shape[:-1], M.shape[1])
 
 
-def log_likelihood(model: DiscreteModel, evidence: Evidence, batch_size: int) -> torch.Tensor:
+def log_likelihood(model: DiscreteModel, evidence: Evidence, batch_size: int, check: bool = True) -> torch.Tensor:
     """``ln p(o | s)`` summed over the observed modalities: ``(B, S_1, …, S_F)``.
 
     Args:
         evidence: one entry per modality (see :data:`Evidence`).
+        check: validate the evidence first (:func:`check_evidence`).
     """
-    if len(evidence) != model.num_modalities:
-        raise ValueError(f"evidence: expected {model.num_modalities} modalities, got {len(evidence)}")
+    if check:
+        check_evidence(model, evidence, batch_size)
     terms = [_modality_log_likelihood(model, m, e, batch_size) for m, e in enumerate(evidence) if e is not None]
     if not terms:
         return torch.zeros(batch_size, *model.num_states, dtype=model.dtype, device=model.B_0.device)
     return terms[0] if len(terms) == 1 else torch.stack(terms).sum(0)
 
 
+def check_evidence(model: DiscreteModel, evidence: Evidence, batch_size: int) -> None:
+    """Raise ``ValueError`` naming the modality unless every entry is ``None``, ``(B,)`` indices in range or
+    a ``(B, O_m)`` log-evidence without NaN."""
+    if len(evidence) != model.num_modalities:
+        raise ValueError(f"evidence: expected {model.num_modalities} modalities, got {len(evidence)}")
+    for m, e in enumerate(evidence):
+        if e is None:
+            continue
+        n_out = model.num_obs[m]
+        if e.is_floating_point():
+            if e.shape != (batch_size, n_out):
+                raise ValueError(f"evidence[{m}]: log-evidence must be ({batch_size}, {n_out}), got {tuple(e.shape)}")
+            if torch.isnan(e).any():
+                raise ValueError(f"evidence[{m}]: log-evidence contains NaN")
+        elif e.shape != (batch_size,):
+            raise ValueError(f"evidence[{m}]: outcome indices must be ({batch_size},), got {tuple(e.shape)}")
+        elif not ((e >= 0) & (e < n_out)).all():
+            raise ValueError(f"evidence[{m}]: outcome indices must lie in [0, {n_out}), got {e.min().item()}..{e.max().item()}")
+
+
 def _modality_log_likelihood(model: DiscreteModel, m: int, e: torch.Tensor, batch_size: int) -> torch.Tensor:
     log_a = model._log_A[m]  # (B_m, O, S…)
-    n_out = model.num_obs[m]
     if e.is_floating_point():
-        if e.shape != (batch_size, n_out):
-            raise ValueError(f"evidence[{m}]: log-evidence must be ({batch_size}, {n_out}), got {tuple(e.shape)}")
-        lev = e.to(log_a.dtype).reshape(batch_size, n_out, *[1] * model.num_factors)
+        lev = e.to(log_a.dtype).reshape(batch_size, model.num_obs[m], *[1] * model.num_factors)
         return torch.logsumexp(lev + log_a, dim=1)
-    if e.shape != (batch_size,):
-        raise ValueError(f"evidence[{m}]: outcome indices must be ({batch_size},), got {tuple(e.shape)}")
-    if not ((e >= 0) & (e < n_out)).all():
-        raise ValueError(f"evidence[{m}]: outcome indices must lie in [0, {n_out}), got {e.min().item()}..{e.max().item()}")
     e = e.long()
     return log_a[0][e] if log_a.shape[0] == 1 else log_a[torch.arange(batch_size, device=e.device), e]
 

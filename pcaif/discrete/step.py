@@ -12,7 +12,7 @@ from typing import NamedTuple
 import torch
 
 from .action import action_marginals
-from .efe import PolicyEvaluation, PrefixLevel, evaluate_policies, policy_posterior
+from .efe import PolicyEvaluation, PrefixLevel, evaluate_policies, marginal_next_state, policy_posterior
 from .inference import Evidence, free_energy_from_log_likelihood, log_likelihood, posterior
 from .model import DiscreteModel
 from .policies import Policies
@@ -27,6 +27,8 @@ class StepResult(NamedTuple):
     evaluation: PolicyEvaluation  #: risk, ambiguity ``(B, P)`` and first predicted states
     q_pi: torch.Tensor  #: ``(B, P)``
     marginals: list[torch.Tensor]  #: ``F`` action marginals ``(B, U_f)``
+    next_state: list[torch.Tensor]  #: ``F`` marginal predicted next states ``Σ_π q(π) s_{π,τ+1}`` ``(B, S_f)``
+    priors_by_action: list[torch.Tensor]  #: ``F`` next empirical priors for every action, ``(B, U_f, S_f)``
 
 
 def infer_and_plan(
@@ -38,18 +40,25 @@ def infer_and_plan(
     iterations: int,
     tree: list[PrefixLevel] | None = None,
     onehots: list[torch.Tensor] | None = None,
+    check: bool = True,
 ) -> StepResult:
-    """State inference (the update after ``eq:disc_fe``), ``G`` (``eq:exp``), ``q(π)`` and the action marginals.
+    """State inference (the update after ``eq:disc_fe``), ``G`` (``eq:exp``), ``q(π)``, the action marginals,
+    the marginal predicted next state and the next empirical prior ``B_u s`` for every action ``u``.
 
     Args:
         prior: empirical prior ``F × (B, S_f)``; evidence: per modality an index, a log-evidence or ``None``.
         gamma: policy precision; iterations: fixed-point iterations of the multi-factor state update.
         tree, onehots: :func:`~pcaif.discrete.policy_tree` and
             :func:`~pcaif.discrete.action.first_actions`, if already computed.
+        check: validate the evidence (:func:`~pcaif.discrete.inference.check_evidence`); off where the
+            caller has (a data-dependent check would split a compiled graph).
     """
-    ll = log_likelihood(model, evidence, prior[0].shape[0])
+    ll = log_likelihood(model, evidence, prior[0].shape[0], check)
     qs = posterior(ll, prior, iterations)
     complexity, inaccuracy = free_energy_from_log_likelihood(qs, prior, ll)
     evaluation = evaluate_policies(model, qs, policies, tree)
     q_pi = policy_posterior(evaluation.G, policies.habits, gamma)
-    return StepResult(qs, complexity, inaccuracy, evaluation, q_pi, action_marginals(q_pi, policies, onehots))
+    marginals = action_marginals(q_pi, policies, onehots)
+    next_state = marginal_next_state(q_pi, evaluation.next_states)
+    by_action = [(bt @ q.unsqueeze(1).unsqueeze(-1)).squeeze(-1) for bt, q in zip(model._B_T, qs, strict=True)]
+    return StepResult(qs, complexity, inaccuracy, evaluation, q_pi, marginals, next_state, by_action)
