@@ -166,6 +166,38 @@ def test_expected_free_energy_by_enumeration(horizon):
     assert_close(G, torch.tensor(expected, dtype=F64))
 
 
+def test_an_explicit_policy_list_with_repeats_and_any_order():
+    """The prefix tree of an arbitrary list (shared and unshared prefixes, a duplicate) gives each policy its own G."""
+    model, gen = random_model(11, states=(3, 2), controls=(3, 2), outcomes=(2, 3))
+    actions = [
+        [[2, 1], [0, 0], [1, 1]],
+        [[0, 0], [0, 0], [0, 0]],
+        [[2, 1], [0, 0], [2, 0]],
+        [[0, 1], [2, 1], [0, 0]],
+        [[2, 1], [0, 0], [1, 1]],
+    ]
+    policies = Policies(actions, model.num_controls)
+    qs = [rand_simplex(gen, 2, s, axis=1) for s in model.num_states]
+    ev = evaluate_policies(model, qs, policies)
+    for b in range(2):
+        q_b = [q[b : b + 1] for q in qs]
+        assert_close(ev.G[b], torch.tensor([brute_force_G(model, q_b, a) for a in actions], dtype=F64))
+    for f in range(2):  # the first predicted step of every policy
+        for p, a in enumerate(actions):
+            assert_close(ev.next_states[f][:, p], qs[f] @ model.B[f][0][:, :, a[0][f]].T)
+
+
+def test_compiled_step_equals_eager():
+    model, gen = random_model(12, states=(3, 2), controls=(2, 2), outcomes=(3, 2))
+    seq = [{"m0": torch.randint(0, 3, (2,), generator=gen)} for _ in range(3)]
+    eager = run_agent(model, seq, 2)
+    agent = DiscreteAgent(model, Policies.enumerate(model.num_controls, 2), ["m0", "m1"], batch_size=2).compile_update()
+    for obs, row in zip(seq, eager, strict=True):
+        out = agent.step(obs)
+        assert_close(agent.G, row[2], {"rtol": 1e-9, "atol": 1e-9})  # fused kernels may reorder float64 sums
+        assert torch.equal(out.action, row[3])
+
+
 def test_policy_posterior_and_action_marginals_by_hand():
     gen = torch.Generator().manual_seed(7)
     G = torch.randn(2, 6, generator=gen, dtype=F64)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import string
 from collections.abc import Sequence
-from functools import lru_cache
 
 import torch
 
@@ -108,7 +107,6 @@ def _modality_log_likelihood(model: DiscreteModel, m: int, e: torch.Tensor, batc
     return log_a[0][e] if log_a.shape[0] == 1 else log_a[torch.arange(batch_size, device=e.device), e]
 
 
-@lru_cache(maxsize=64)
 def _marginal_equation(num_factors: int, f: int) -> str:
     """Einsum contracting a joint ``(B, S…)`` with every factor marginal but ``f``."""
     letters = string.ascii_lowercase[1 : 1 + num_factors]
