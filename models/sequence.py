@@ -1,0 +1,378 @@
+"""``sequence``: a 4-DoF arm touches three targets in the order preferred by a discrete model (``fig:interface``).
+
+Continuous level (as ``affordances``): factorised hidden states ``x = [x_self, x_t1, x_t2, x_t3]`` (joint
+angles each; the targets' from vision through forward kinematics), one hybrid unit whose intentions are
+*stay* (``i_stay(x) = x``) and "copy target k's configuration into the self" (``eq:intention``), with a
+categorical cause ``v`` over them (``eq:pref_v``) and the reduced log-evidence ``l`` accumulated over
+windows of ``window`` steps (``eq:log_ev``). It acts through the reflex arc.
+
+Discrete level (:mod:`pcaif.discrete`), one step a window, one state factor of ``4³`` states
+``s = (p, a, g)``: ``a`` the target reached last, ``p`` the one reached before it (memory of the
+order), ``g`` the current goal (stay or a target). Controls: stay, or go to target ``k`` (``g ← k``;
+with probability ``rho`` the window reaches it, ``(p, a) ← (a, k)``). Outcomes: ``contact`` (the target
+touched within the last window, noisy: ``touch_noise``), ``intention`` (``A_int s = g``: the hybrid
+unit's cause, observed as the float log-evidence ``l``), and ``progress`` ``(p, a)``, never observed,
+which carries the preferences: ``C`` rewards the transitions of the wanted order, ``(none → o₁)``,
+``(o₁ → o₂)``, ``(o₂ → o₃)``, with growing values, and punishes every other pair. So the order lives in
+``C`` alone; ``A``, ``B`` and ``D`` know nothing of it.
+
+Interface (the two hooks of :class:`~pcaif.hybrid.CategoricalCause`): at the end of every window the
+listener :class:`SequencePlanner` reads ``l`` and the contact sensor, runs one discrete step, and sets
+the cause's prior to ``A_int s_{τ+1}`` for the chosen action, so that ``v = σ(ln A s + l)``
+(``sec:dyn_plan``). The cause starts at *stay* (a window of pure perception).
+
+Perturbation: at ``move_step`` the plant moves target ``move_target`` to ``moved_to``.
+
+Metrics: ``success`` (fraction of agents whose first touches of the three targets come in the order
+of ``C``), ``steps_per_target`` (mean steps from the start, then from each touch to the next),
+``first_touch`` (mean step of each target's first touch, in the order of ``C``), ``replans`` (mean number
+of windows in which the discrete level chose another goal than the next action of its previous most
+probable policy: the plan changed because the world did not go as predicted).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import torch
+
+from pcaif import (
+    ArmWorld,
+    Likelihood,
+    ObjectSpec,
+    Precision,
+    Sensor,
+    SensorMap,
+    Task,
+    Unit,
+    planar_forward_kinematics,
+    register_task,
+)
+from pcaif.config import ConfigError
+from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, predicted_outcomes
+from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, with_stay
+from pcaif.plants.base import Observation
+from pcaif.rollout import section
+
+from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from .affordances import HandPositions, copy_intentions
+
+TARGETS = ("t1", "t2", "t3")  #: entities 1–3 of the hidden states; intentions and contacts 1–3 (0: stay / none)
+N = 1 + len(TARGETS)
+MODALITIES = ("contact", "intention", "progress")
+NEVER = -(10**9)  #: "no touch yet" in the contact memory
+
+
+def state_index(p: int, a: int, g: int) -> int:
+    """Index of the discrete state ``(p, a, g)`` (previous target reached, last target reached, goal)."""
+    return (p * N + a) * N + g
+
+
+def sequence_transitions(rho: float) -> torch.Tensor:
+    """``B[s', s, u]``: ``g ← u``; going to a new target ``u`` reaches it with probability ``rho``."""
+    b = torch.zeros(N**3, N**3, N)
+    for p, a, g in itertools.product(range(N), repeat=3):
+        s = state_index(p, a, g)
+        for u in range(N):
+            if u in (0, a):  # stay, or keep holding the target reached
+                b[state_index(p, a, u), s, u] = 1.0
+            else:
+                b[state_index(a, u, u), s, u] += rho
+                b[state_index(p, a, u), s, u] += 1 - rho
+    return b
+
+
+def sequence_likelihoods(touch_noise: float) -> list[torch.Tensor]:
+    """``A`` of the contact, intention and progress modalities, each ``(O, 64)``."""
+    contact, intention, progress = torch.zeros(N, N**3), torch.zeros(N, N**3), torch.zeros(N * N, N**3)
+    for p, a, g in itertools.product(range(N), repeat=3):
+        s = state_index(p, a, g)
+        held = a != 0 and g in (0, a)  # the hand stays on the target it reached
+        contact[:, s] = touch_noise / N
+        contact[a if held else 0, s] += 1 - touch_noise
+        intention[g, s] = 1.0
+        progress[p * N + a, s] = 1.0
+    return [contact, intention, progress]
+
+
+def sequence_preferences(order: list[int], step: float, wrong: float, stay: float) -> list[torch.Tensor]:
+    """``C``: flat over contacts, ``stay`` on the stay intention, and over ``(p, a)`` the wanted transitions."""
+    progress = torch.full((N * N,), wrong)
+    progress[0] = 0.0
+    previous = 0
+    for k, target in enumerate(order):
+        progress[previous * N + target] = step * (k + 1)
+        previous = target
+    intention = torch.zeros(N)
+    intention[0] = stay
+    return [torch.zeros(N), intention, progress]
+
+
+class SequencePlanner:
+    """The discrete level as a window listener of :class:`~pcaif.hybrid.HybridAgent`.
+
+    At each window's end: one discrete step on the contact outcome ``(B,)`` and the cause's log-evidence
+    ``l`` ``(B, N)`` (hook b), then ``H_v ← A_int s_{τ+1}`` for the chosen action (hook a). Counts
+    :attr:`replans` ``(B,)``.
+
+    Args:
+        model: the :class:`~pcaif.discrete.DiscreteModel` of :func:`sequence_transitions` etc.
+        horizon, gamma: policy depth and precision.
+        contact: callable returning the contact outcome ``(B,)`` of the current step.
+    """
+
+    def __init__(self, model: DiscreteModel, horizon: int, gamma: float, contact, batch_size: int):
+        policies = Policies.enumerate([N], horizon)
+        settings = DiscreteSettings(gamma=gamma)
+        self.agent = DiscreteAgent(model, policies, list(MODALITIES), settings=settings, batch_size=batch_size)
+        self.contact = contact
+        self.planned: torch.Tensor | None = None  # (B,): next action of the previous best policy
+        self.replans = torch.zeros(batch_size, dtype=torch.long)
+
+    def __call__(self, cause: CategoricalCause, log_evidence: torch.Tensor) -> None:
+        out = self.agent.step({"contact": self.contact(), "intention": log_evidence})
+        chosen = out.action[:, 0].long()
+        if self.planned is not None:
+            self.replans += (chosen != self.planned).long()
+        best = self.agent.q_pi.argmax(-1)
+        self.planned = self.agent.policies.actions[best, 1, 0] if self.agent.policies.horizon > 1 else chosen
+        prior = predicted_outcomes(self.agent.model, self.agent.prior)[MODALITIES.index("intention")]
+        cause.set_prior(prior / prior.sum(-1, keepdim=True))
+
+
+class SequenceWorld:
+    """Generative process: an :class:`~pcaif.ArmWorld` with static targets, one of them moved at ``move_step``.
+
+    Adds ``contact`` ``(B, 1)``: the target touched most recently within the last ``hold`` steps
+    (1–3; 0 = none), a contact sensor with a memory, so that a reading once a window sees brief touches.
+    """
+
+    def __init__(self, world: ArmWorld, move: tuple[int, int, list[float]], hold: int):
+        self.world, self.hold = world, hold
+        self.move_index, self.move_step, self.moved_to = move
+        self.batch_size = world.batch_size
+        self.t = 0
+
+    @property
+    def last_observation(self) -> Observation:
+        return self.world.last_observation
+
+    def _with_contact(self, obs: Observation) -> Observation:
+        touched = torch.cat([obs[f"touch_{k}"] for k in TARGETS], -1) > 0.5  # (B, 3)
+        self.last_touch = torch.where(touched, torch.full_like(self.last_touch, self.t), self.last_touch)
+        recent = (self.t - self.last_touch) < self.hold
+        latest = torch.where(recent, self.last_touch, torch.full_like(self.last_touch, NEVER)).argmax(-1) + 1
+        obs["contact"] = torch.where(recent.any(-1), latest, 0).unsqueeze(-1).to(obs["hand"].dtype)
+        return obs
+
+    def reset(self, seed: int | None = None) -> Observation:
+        self.t = 0
+        obs = self.world.reset(seed)
+        self.last_touch = torch.full((self.batch_size, len(TARGETS)), NEVER, dtype=torch.long)
+        return self._with_contact(obs)
+
+    def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
+        if self.t == self.move_step:
+            positions = self.world.objects.position
+            positions[:, self.move_index] = torch.tensor(self.moved_to).to(positions)
+        self.t += 1
+        obs, info = self.world.step(action)
+        obs = self._with_contact(obs)
+        return obs, dict(info, contact=obs["contact"])
+
+    def state_dict(self) -> dict:
+        return {"world": self.world.state_dict(), "t": self.t, "last_touch": self.last_touch.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.world.load_state_dict(state["world"])
+        self.t, self.last_touch = state["t"], state["last_touch"].clone()
+
+
+@dataclasses.dataclass
+class SequenceConfig(ArmTaskConfig):
+    """Attributes:
+    lengths, arm_init_deg: the arm.
+    t1, t2, t3: target positions; start_jitter: std of a perturbation of each (plant generator).
+    order: the wanted order of the targets (a permutation of 1, 2, 3), encoded in ``C`` only.
+    move_target, move_step, moved_to: the target moved mid-task, when, and where to.
+    touch_radius: contact distance.
+    window: ``T``, continuous steps a discrete step (also the contact sensor's memory).
+    rho: the discrete model's probability that a window reaches the goal.
+    touch_noise: probability mass of the contact likelihood spread over all outcomes.
+    step_preference, wrong_preference, stay_preference: ``C`` of the k-th wanted transition
+        (``k · step_preference``), of every other pair, and of the stay intention.
+    horizon, gamma: policy depth and precision of the discrete level.
+    pi_visual, pi_dynamics: precision of the positions (in units of the reach) and ``Πₓ``.
+    """
+
+    steps: int = 300
+    lengths: list[float] = dataclasses.field(default_factory=lambda: [100.0, 140.0, 180.0, 80.0])
+    arm_init_deg: list[float] = dataclasses.field(default_factory=lambda: [40.0, 30.0, 20.0, 10.0])
+    t1: list[float] = dataclasses.field(default_factory=lambda: [280.0, 200.0])
+    t2: list[float] = dataclasses.field(default_factory=lambda: [-220.0, 260.0])
+    t3: list[float] = dataclasses.field(default_factory=lambda: [220.0, -220.0])
+    start_jitter: float = 0.0
+    order: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3])
+    move_target: int = 3
+    move_step: int = 105
+    moved_to: list[float] = dataclasses.field(default_factory=lambda: [-100.0, -330.0])
+    touch_radius: float = 30.0
+    window: int = 10
+    rho: float = 0.5
+    touch_noise: float = 0.05
+    step_preference: float = 6.0
+    wrong_preference: float = -12.0
+    stay_preference: float = -0.1
+    horizon: int = 3
+    gamma: float = 4.0
+    pi_visual: float = 3.0
+    pi_dynamics: float = 0.5
+
+    def validate(self) -> None:
+        super().validate()
+        if len(self.arm_init_deg) != len(self.lengths):
+            raise ConfigError(f"arm_init_deg needs {len(self.lengths)} entries (one per length)")
+        if sorted(self.order) != [1, 2, 3]:
+            raise ConfigError(f"order must be a permutation of [1, 2, 3], got {self.order}")
+        if self.move_target not in (1, 2, 3):
+            raise ConfigError(f"move_target must be 1, 2 or 3, got {self.move_target}")
+        if not 0 < self.rho <= 1 or not 0 < self.touch_noise < 1:
+            raise ConfigError(f"rho must be in (0, 1] and touch_noise in (0, 1), got {self.rho}, {self.touch_noise}")
+        self.require_positive("touch_radius", "window", "horizon", "gamma", "pi_visual", "pi_dynamics")
+
+
+@register_task
+class SequenceTask(Task):
+    name = "sequence"
+    summary = "4-DoF arm: touch three targets in the order of a discrete model's preferences C (fig:interface)"
+    config_cls = SequenceConfig
+
+    @property
+    def extent(self) -> float:
+        return 1.05 * sum(self.cfg.lengths)
+
+    def build(self):
+        cfg = self.cfg
+        arm, hybrid = self._arm()
+        stay = torch.zeros(N)
+        stay[0] = 1.0
+        cause = CategoricalCause("goal", N, window=cfg.window, prior=stay, batch_size=cfg.batch_size)
+        plant = self._plant()
+        self.planner = SequencePlanner(self._discrete_model(), cfg.horizon, cfg.gamma, self._contact(plant), cfg.batch_size)
+        _, proprio_sensor, action_map = proprio_pathway(cfg, "arm", len(cfg.lengths))
+        vision = Sensor(["hand", *TARGETS], "arm", "vision", scale=1 / sum(cfg.lengths), stack=True)
+        agent = HybridAgent(
+            [arm],
+            hybrids=[hybrid],
+            causes=[cause],
+            listeners=[self.planner],
+            dt=cfg.dt,
+            sensors=SensorMap([proprio_sensor, vision]),
+            action_map=action_map,
+            dt_action=cfg.dt_action,
+        )
+        return agent, plant
+
+    def _arm(self) -> tuple[Unit, HybridUnit]:
+        cfg = self.cfg
+        joints = len(cfg.lengths)
+        lengths = torch.tensor(cfg.lengths)
+        proprio, _, _ = proprio_pathway(cfg, "arm", joints)
+        vision = Likelihood(HandPositions(lengths, float(lengths.sum())), Precision(cfg.pi_visual, name="arm/vision"))
+        arm = Unit(
+            "arm",
+            (N, joints),
+            orders=2,
+            init_state=torch.deg2rad(torch.tensor(cfg.arm_init_deg)).expand(N, joints),
+            dynamics=with_stay(copy_intentions(N, joints, list(range(1, N))), first=True),
+            dynamics_precision=Precision(cfg.pi_dynamics, name="arm/dynamics"),
+            likelihoods={"proprio": proprio, "vision": vision},
+            cause_shape=(N,),
+            batch_size=cfg.batch_size,
+        )
+        posterior = torch.full((N, joints), cfg.pi_dynamics)  # Laplace precision of x'
+        posterior[0] += cfg.pi_proprio_vel  # the self's velocity is observed
+        return arm, HybridUnit(arm, "goal", posterior_precision=posterior)
+
+    def _discrete_model(self) -> DiscreteModel:
+        cfg = self.cfg
+        preferences = sequence_preferences(cfg.order, cfg.step_preference, cfg.wrong_preference, cfg.stay_preference)
+        start = torch.zeros(N**3)
+        start[state_index(0, 0, 0)] = 1.0
+        return DiscreteModel(sequence_likelihoods(cfg.touch_noise), [sequence_transitions(cfg.rho)], preferences, [start])
+
+    @staticmethod
+    def _contact(plant: SequenceWorld):
+        return lambda: plant.last_observation["contact"][:, 0].long()  # what the agent sees at this step
+
+    def _plant(self) -> SequenceWorld:
+        cfg = self.cfg
+        objects = [
+            ObjectSpec(k, "ball", "static", getattr(cfg, k), start_jitter=cfg.start_jitter, size=cfg.touch_radius / 2)
+            for k in TARGETS
+        ]
+        world = ArmWorld(
+            cfg.lengths,
+            cfg.arm_init_deg,
+            dt=cfg.dt,
+            objects=objects,
+            touch_radius=cfg.touch_radius,
+            noise=proprio_noise(cfg),
+            batch_size=cfg.batch_size,
+            device=cfg.device,
+        )
+        return SequenceWorld(world, (cfg.move_target - 1, cfg.move_step, cfg.moved_to), cfg.window)
+
+    # ------------------------------------------------------------------ metrics
+    def first_touches(self, data) -> torch.Tensor:
+        """``(B, 3)`` step of each target's first touch, in the order of ``C`` (−1: never)."""
+        info = section(data, "info")
+        touched = torch.stack([info[f"touch_t{k}"][..., 0] for k in self.cfg.order], -1) > 0.5  # (T, B, 3)
+        first = touched.int().argmax(0)
+        return torch.where(touched.any(0), first, torch.full_like(first, -1))
+
+    def metrics(self, data):
+        first = self.first_touches(data)  # (B, 3)
+        done = (first >= 0).all(-1)
+        success = done & (first[:, 1:] > first[:, :-1]).all(-1)
+        gaps = torch.diff(first.float(), dim=-1, prepend=torch.zeros(first.shape[0], 1))  # (B, 3)
+        ok = success.unsqueeze(-1).float()
+        return {
+            "success": float(success.float().mean()),
+            "steps_per_target": (gaps * ok).sum(0).div(ok.sum().clamp_min(1)).tolist() if success.any() else None,
+            "first_touch": first.float().mean(0).tolist(),
+            "replans": float(self.planner.replans.float().mean()) if hasattr(self, "planner") else None,
+        }
+
+    def step_metrics(self, t, out, obs, info):
+        return {f"hand_{k}_dist": (info["hand"] - info[k]).norm(dim=-1) for k in TARGETS}
+
+    # ------------------------------------------------------------------ plots
+    def plot(self, data, out_dir):
+        info = section(data, "info")
+        fig, ax = subplots(3, figsize=(7, 8))
+        for k in TARGETS:
+            ax[0].plot((info["hand"][:, 0] - info[k][:, 0]).norm(dim=-1), label=f"|hand − {k}|")
+        ax[0].axhline(self.cfg.touch_radius, color="k", lw=0.6, ls=":")
+        ax[0].axvline(self.cfg.move_step, color="tab:gray", lw=0.6, ls="--", label=f"t{self.cfg.move_target} moved")
+        ax[0].set_ylabel("distance")
+        for m, name in enumerate(("stay", *TARGETS)):
+            ax[1].plot(data["mu_v/arm"][:, 0, 0, m], label=f"v {name}")
+        ax[1].set_ylabel("hidden causes")
+        ax[2].plot(info["contact"][:, 0, 0], label="contact (0 none)")
+        ax[2].set_ylabel("contact")
+        ax[2].set_xlabel("step")
+        for a in ax:
+            a.legend(loc="best", fontsize=7)
+        return [save_figure(fig, out_dir, "sequence.png")]
+
+    def scene(self, data, t):
+        lengths = torch.tensor(self.cfg.lengths)
+        mu = data["mu_x/arm"][t, 0, 0]  # (N, J)
+        arms = [(data["info/joints"][t, 0], {"color": "tab:blue", "lw": 2})]
+        arms.append((planar_forward_kinematics(mu[0], lengths), {"color": "tab:cyan", "linestyle": "--", "lw": 0.8}))
+        colours = ("tab:red", "tab:green", "tab:orange")
+        objects = [(data[f"info/{k}"][t, 0], "ball", self.cfg.touch_radius / 2, c) for k, c in zip(TARGETS, colours, strict=True)]
+        goal = int(data["mu_v/arm"][t, 0, 0].argmax())
+        return {"arms": arms, "objects": objects, "text": f"t={t} goal={('stay', *TARGETS)[goal]}"}

@@ -1,0 +1,107 @@
+"""The ``sequence`` task: the discrete level follows the order in C, the plant's perturbation and contact
+memory, the metrics on hand-made records, and the targets on short seeded runs.
+
+Targets (issue 4): every agent touches the three targets in the order of ``C`` (``success`` = 1), also
+with another order, jittered targets and proprioceptive noise, while ``t3`` is moved mid-task.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from models.sequence import N, SequencePlanner, SequenceTask, sequence_likelihoods, sequence_preferences, sequence_transitions
+from pcaif.discrete import DiscreteModel
+from pcaif.hybrid import CategoricalCause
+from pcaif.rollout import Recorder, rollout
+from pcaif.runner import resolve_config
+from pcaif.tasks import get_task
+
+
+def run(**overrides):
+    cfg = resolve_config("sequence", overrides)
+    job = get_task("sequence")(cfg)
+    agent, plant = job.build()
+    rec = Recorder()
+    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[rec], progress=False)
+    return job, rec.data
+
+
+def planner_for(order: list[int], contact: list[int]) -> tuple[SequencePlanner, CategoricalCause]:
+    cfg = resolve_config("sequence", {"order": order})
+    job = SequenceTask(cfg)
+    planner = SequencePlanner(job._discrete_model(), cfg.horizon, cfg.gamma, lambda: torch.tensor([contact[0]]), 1)
+    return planner, CategoricalCause("goal", N, window=1)
+
+
+@pytest.mark.parametrize("order", [[1, 2, 3], [3, 1, 2], [2, 3, 1]])
+def test_the_discrete_level_follows_the_order_in_its_preferences(order):
+    """A scripted world: a goal is reached (and then touched) two windows after it is chosen. The goals
+    chosen must be the targets in the order of C, then the last one is held."""
+    contact = [0]
+    planner, cause = planner_for(order, contact)
+    goals, goal, since = [], 0, 0
+    for _ in range(12):
+        planner(cause, torch.zeros(1, N))
+        chosen = int(cause.log_prior.argmax())
+        goals.append(chosen)
+        since = since + 1 if chosen == goal else 1
+        goal = chosen
+        contact[0] = goal if since >= 2 else 0
+    distinct = [g for i, g in enumerate(goals) if i == 0 or g != goals[i - 1]]
+    assert distinct == order
+    assert goals[-1] == order[-1]
+
+
+def test_the_order_lives_in_c_alone():
+    """Two orders give the same A, B and D; only C differs."""
+    assert torch.equal(sequence_transitions(0.5), sequence_transitions(0.5))
+    c1 = sequence_preferences([1, 2, 3], 6.0, -12.0, -0.1)[2]
+    c2 = sequence_preferences([3, 2, 1], 6.0, -12.0, -0.1)[2]
+    assert not torch.equal(c1, c2)
+    assert c1[0 * N + 1] == 6.0 and c1[1 * N + 2] == 12.0 and c1[2 * N + 3] == 18.0 and c1[3 * N + 1] == -12.0
+    DiscreteModel(sequence_likelihoods(0.05), [sequence_transitions(0.5)], sequence_preferences([1, 2, 3], 6.0, -12.0, -0.1))
+
+
+def test_plant_moves_the_target_and_remembers_contacts():
+    cfg = resolve_config("sequence", {"move_step": 2, "window": 3, "batch_size": 2})
+    plant = SequenceTask(cfg)._plant()
+    plant.reset(0)
+    for _ in range(3):
+        obs, info = plant.step(torch.zeros(2, 4))
+    assert torch.allclose(info["t3"], torch.tensor(cfg.moved_to).expand(2, 2))
+    plant.world.angles = torch.zeros(2, 4)  # a hand placed on t1 for one step, then away
+    plant.world.objects.position[:, 0] = torch.tensor([500.0, 0.0])
+    obs, _ = plant.step(torch.zeros(2, 4))
+    assert obs["contact"][:, 0].tolist() == [1.0, 1.0]
+    plant.world.objects.position[:, 0] = torch.tensor([0.0, 500.0])
+    seen = [plant.step(torch.zeros(2, 4))[0]["contact"][0, 0].item() for _ in range(3)]
+    assert seen == [1.0, 1.0, 0.0]  # remembered for window = 3 steps
+
+
+def test_metrics_on_hand_made_records():
+    cfg = resolve_config("sequence", {"order": [2, 1, 3], "steps": 6})
+    job = SequenceTask(cfg)
+    touch = {k: torch.zeros(6, 2, 1) for k in ("t1", "t2", "t3")}
+    touch["t2"][1, 0] = 1  # agent 0: t2 at 1, t1 at 3, t3 at 5: the order of C
+    touch["t1"][3, 0] = 1
+    touch["t3"][5, 0] = 1
+    touch["t1"][0, 1] = 1  # agent 1: t1 first, out of order
+    touch["t2"][2, 1] = 1
+    touch["t3"][4, 1] = 1
+    data = {f"info/touch_{k}": v for k, v in touch.items()}
+    assert job.first_touches(data).tolist() == [[1, 3, 5], [2, 0, 4]]
+    m = job.metrics(data)
+    assert m["success"] == 0.5 and m["steps_per_target"] == [1.0, 2.0, 2.0] and m["replans"] is None
+
+
+def test_touches_the_targets_in_order_while_one_is_moved():
+    job, data = run()
+    m = job.metrics(data)
+    assert m["success"] == 1.0
+    assert m["first_touch"][2] > job.cfg.move_step  # t3 was reached where it had been moved to
+
+
+def test_another_order_with_jitter_and_noise():
+    job, data = run(order=[3, 1, 2], batch_size=4, start_jitter=20.0, noise_proprio=1.0, seed=1)
+    assert job.metrics(data)["success"] == 1.0
