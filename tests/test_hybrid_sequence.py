@@ -96,12 +96,12 @@ def test_metrics_on_hand_made_records():
 
 
 def test_touches_the_targets_in_order_while_one_is_moved():
-    job, data = run()
+    job, data = run(steps=170)  # the last target is reached by step ~140
     m = job.metrics(data)
     assert m["success"] == 1.0
     assert m["first_touch"][2] > job.cfg.move_step  # t3 was reached where it had been moved to
 
 
 def test_another_order_with_jitter_and_noise():
-    job, data = run(order=[3, 1, 2], batch_size=4, start_jitter=20.0, noise_proprio=1.0, seed=1)
+    job, data = run(order=[3, 1, 2], steps=170, batch_size=4, start_jitter=20.0, noise_proprio=1.0, seed=1)
     assert job.metrics(data)["success"] == 1.0
