@@ -8,13 +8,18 @@ sequence of cells (open loop), the same for both libraries. pymdp runs its step 
 Python loop, float32; it is skipped when not installed. Every measurement runs in a fresh process: XLA's
 worker threads, once started, keep competing with torch's for the cores.
 
-    python benchmarks/bench_discrete.py [--batch 1024] [--seconds 1.5] [--compile] [--no-pymdp]
+Both libraries get ``--threads`` threads (default 1: torch's intra-op threads and XLA's Eigen pool). On
+a machine whose cores are shared, two threads can be orders of magnitude slower whenever another process
+holds a core (the thread pools wait for each other), which swamps the comparison.
+
+    python benchmarks/bench_discrete.py [--batch 1024] [--seconds 1.5] [--threads 1] [--compile] [--no-pymdp]
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -41,8 +46,9 @@ def _timed(step, seconds: float) -> float:
     return n / (time.perf_counter() - start)
 
 
-def measure_pcaif(side: int, horizon: int, batch: int, seconds: float, compiled: bool) -> float:
+def measure_pcaif(side: int, horizon: int, batch: int, seconds: float, compiled: bool, threads: int) -> float:
     """Agent-steps per second of :class:`DiscreteAgent`."""
+    torch.set_num_threads(threads)
     w = _world(side)
     model = DiscreteModel(w.A, w.B, w.C, w.D, dtype=torch.float32)
     agent = DiscreteAgent(model, Policies.enumerate(model.num_controls, horizon), w.modalities, batch_size=batch)
@@ -58,8 +64,10 @@ def measure_pcaif(side: int, horizon: int, batch: int, seconds: float, compiled:
         return batch * _timed(step, seconds)
 
 
-def measure_pymdp(side: int, horizon: int, batch: int, seconds: float) -> float:
+def measure_pymdp(side: int, horizon: int, batch: int, seconds: float, threads: int) -> float:
     """Agent-steps per second of pymdp's ``Agent`` (jitted step, Python loop)."""
+    if threads == 1:  # before jax is imported in this (fresh) process
+        os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     import equinox as eqx
     import jax
     import jax.numpy as jnp
@@ -105,21 +113,24 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=1024, help="the large batch")
     parser.add_argument("--seconds", type=float, default=1.5, help="timed seconds per measurement")
-    parser.add_argument("--compile", action="store_true", help="also the torch.compile-d policy evaluation")
+    parser.add_argument("--threads", type=int, default=1, help="threads of each library")
+    parser.add_argument("--compile", action="store_true", help="also the torch.compile-d step")
     parser.add_argument("--no-pymdp", action="store_true")
     args = parser.parse_args(argv)
     try:
         import pymdp  # noqa: F401
     except ImportError:
         args.no_pymdp = True
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; agent-steps/s (higher is better)")
+    print(f"torch {torch.__version__}, {args.threads} thread(s) each, {os.cpu_count()} cores; agent-steps/s (higher is better)")
     print(f"{'world':6s} {'T':>2s} {'P':>4s} {'batch':>6s} {'pcaif':>10s} {'compiled':>10s} {'pymdp':>10s} {'ratio':>6s}")
     rows = []
     for side, horizon in CONFIGS:
         for batch in (1, args.batch):
-            ours = isolated(measure_pcaif, side, horizon, batch, args.seconds, False)
-            comp = isolated(measure_pcaif, side, horizon, batch, args.seconds, True) if args.compile else float("nan")
-            theirs = float("nan") if args.no_pymdp else isolated(measure_pymdp, side, horizon, batch, args.seconds)
+            ours = isolated(measure_pcaif, side, horizon, batch, args.seconds, False, args.threads)
+            comp = (
+                isolated(measure_pcaif, side, horizon, batch, args.seconds, True, args.threads) if args.compile else float("nan")
+            )
+            theirs = float("nan") if args.no_pymdp else isolated(measure_pymdp, side, horizon, batch, args.seconds, args.threads)
             row = {"world": f"{side}x{side}", "horizon": horizon, "policies": 5**horizon, "batch": batch}
             row.update({"pcaif": ours, "pcaif_compiled": comp, "pymdp": theirs})
             rows.append(row)

@@ -72,6 +72,9 @@ class DiscreteAgent(nn.Module):
         seed: seed of the agent's generator (stochastic action selection).
         name: prefix of the free-energy terms (``<name>/complexity``, ``<name>/inaccuracy``).
 
+    With ``learn_A``/``learn_D`` the model's counts are made per agent (``(B, …)``, in place) and keep
+    what was learned across :meth:`reset`.
+
     Hybrid hooks: :meth:`predicted_outcomes` gives ``A s`` for the next (policy-averaged) or current
     state, the prediction a hybrid unit turns into its intention prior ``σ(ln A s + l)``
     (:func:`~pcaif.discrete.outcome_posterior`); a float ``(B, O_m)`` observation is taken as the
@@ -99,7 +102,7 @@ class DiscreteAgent(nn.Module):
         self.units = nn.ModuleDict()  # no continuous units: the TensorBoard sink logs no causes
         self.generator = torch.Generator(device=model.B_0.device)
         self.seed = seed
-        self._transitions = None
+        self._tree = None
         self._per_agent_counts(batch_size)
         self.reset(batch_size)
 
@@ -171,7 +174,7 @@ class DiscreteAgent(nn.Module):
         self._history = [([q.clone() for q in qs], a.clone()) for qs, a in state["history"]]
 
     def _apply(self, fn, recurse=True):
-        self._transitions = None  # rebuilt from the moved model on the next step
+        self._tree = None  # the policy tree and one-hot actions are rebuilt from the moved model on the next step
         return super()._apply(fn, recurse)
 
     def compile_update(self, **compile_kwargs) -> DiscreteAgent:
@@ -212,13 +215,11 @@ class DiscreteAgent(nn.Module):
 
     def infer(self, prior: Sequence[torch.Tensor], evidence: Sequence[torch.Tensor | None]) -> StepResult:
         """States, ``G``, ``q(π)`` and action marginals from ``prior`` and ``evidence``; changes nothing."""
-        if self._transitions is None:
-            self._transitions = policy_tree(self.model, self.policies)
+        if self._tree is None:
+            self._tree = policy_tree(self.model, self.policies)
             self._onehots = first_actions(self.policies, self.model.dtype)
         s = self.settings
-        return self._infer_and_plan(
-            self.model, self.policies, prior, evidence, s.gamma, s.iterations, self._transitions, self._onehots
-        )
+        return self._infer_and_plan(self.model, self.policies, prior, evidence, s.gamma, s.iterations, self._tree, self._onehots)
 
     def _store(self, r: StepResult, action: torch.Tensor) -> None:
         rows = torch.arange(action.shape[0], device=action.device)
