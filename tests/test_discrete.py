@@ -378,6 +378,16 @@ def test_dtype_and_device_moves_keep_the_caches():
     assert agent.model._A_flat.dtype == F64 and agent.G.dtype == F64 and out.action.tolist() == [[3.0, 0.0]]
 
 
+def test_docstring_examples_run():
+    import doctest
+
+    import pcaif.discrete
+    import pcaif.discrete.policies
+
+    for module in (pcaif.discrete, pcaif.discrete.policies):
+        assert doctest.testmod(module).failed == 0, module.__name__
+
+
 def test_cli_runs_tmaze_with_the_run_contract(tmp_path):
     assert main(["run", "tmaze", "--steps", "9", "--out", str(tmp_path), "--no-progress", "--set", "batch_size=2"]) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
