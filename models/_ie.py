@@ -14,6 +14,7 @@ import dataclasses
 import torch
 
 from pcaif import Agent, ArmWorld, Likelihood, ObjectSpec, Precision, Sensor, SensorMap
+from pcaif.config import ConfigError
 from pcaif.hierarchy import ExtrinsicAttractor, PlanarIE, Repulsion, SumDynamics, ie_units
 from pcaif.kinematics import BodySpec, LinkSpec, chain
 from pcaif.rollout import section
@@ -74,7 +75,17 @@ class IEArmConfig(ArmTaskConfig):
             "pi_dynamics_orientation",
             "cause_rate",
         )
-        self.body()  # raises on a bad spec
+        links = len(self.body())  # raises on a bad spec
+        for i, target in enumerate(self.targets):
+            missing = {"name", "start"} - set(target)
+            if missing:
+                raise ConfigError(f"targets[{i}]: missing {sorted(missing)}")
+            if not -links <= target.get("link", -1) < links:
+                raise ConfigError(f"targets[{i}].link: {target['link']} is not a link of this {links}-link body")
+        for i, obstacle in enumerate(self.obstacles):
+            missing = {"name", "start"} - set(obstacle)
+            if missing:
+                raise ConfigError(f"obstacles[{i}]: missing {sorted(missing)}")
 
     def body(self) -> BodySpec:
         if self.links:

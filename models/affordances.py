@@ -113,6 +113,7 @@ class AffordancesConfig(ArmTaskConfig):
 
     def validate(self) -> None:
         super().validate()
+        self.require_length(2, "ball_start", "ball_velocity", "square_start", "square_velocity")
         joints = len(self.lengths)
         if len(self.arm_init_deg) != joints or len(self.limits_deg) != joints:
             raise ConfigError(f"arm_init_deg and limits_deg need {joints} entries (one per length)")

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import types
 import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+import torch
 import yaml
 
 __all__ = ["TaskConfig", "ConfigError", "build_config", "config_dir", "parse_overrides", "to_dict"]
@@ -53,6 +55,21 @@ class TaskConfig:
 
         if self.dtype not in ("float32", "float64"):
             raise ConfigError(f"dtype must be float32 or float64, got {self.dtype!r}")
+        self._check_device()
+
+    def _check_device(self) -> None:
+        try:
+            device = torch.device(self.device)
+        except RuntimeError:
+            raise ConfigError(f"device: {self.device!r} is not a torch device (e.g. cpu, cuda, cuda:1)") from None
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise ConfigError(f"device: {self.device!r} requested but CUDA is not available here")
+
+    def require_length(self, length: int, *names: str) -> None:
+        """Raise :class:`ConfigError` unless every named list field has ``length`` entries."""
+        for name in names:
+            if len(getattr(self, name)) != length:
+                raise ConfigError(f"{name} must have {length} entries, got {getattr(self, name)}")
 
     def require_positive(self, *names: str) -> None:
         """Raise :class:`ConfigError` unless every named field is > 0."""
@@ -78,31 +95,41 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def _coerce(cls: type, name: str, value: Any) -> Any:
-    hint = typing.get_type_hints(cls)[name]
-    origin = typing.get_origin(hint)
-    args = [a for a in typing.get_args(hint) if a is not type(None)]
-    if value is None:
-        if type(None) in typing.get_args(hint):
+def _coerce_value(hint: Any, value: Any, name: str) -> Any:
+    """``value`` as the type ``hint`` says (recursively for lists and dicts), or :class:`ConfigError`."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
             return None
-        raise ConfigError(f"{name}: null is not allowed")
-    base = args[0] if origin is typing.Union and len(args) == 1 else hint
-    try:
-        if base is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-        if base is int and isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if base is bool and isinstance(value, bool):
-            return value
-        if base is str and isinstance(value, str):
-            return value
-        if typing.get_origin(base) in (list, tuple) and isinstance(value, (list, tuple)):
-            return list(value)
-        if typing.get_origin(base) is dict and isinstance(value, dict):
-            return dict(value)
-    except (TypeError, ValueError):
-        pass
-    raise ConfigError(f"{name}: expected {getattr(base, '__name__', base)}, got {value!r}")
+        options = [a for a in args if a is not type(None)]
+        for option in options:
+            try:
+                return _coerce_value(option, value, name)
+            except ConfigError:
+                pass
+        raise ConfigError(f"{name}: expected {' or '.join(_type_name(a) for a in args)}, got {value!r}")
+    if origin in (list, tuple) and isinstance(value, (list, tuple)):
+        item = args[0] if args else Any
+        return [_coerce_value(item, v, f"{name}[{i}]") for i, v in enumerate(value)]
+    if origin is dict and isinstance(value, dict):
+        return dict(value)
+    if hint is Any:
+        return value
+    if hint is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if hint in (int, bool, str) and type(value) is hint:
+        return value
+    if hint is dict and isinstance(value, dict):
+        return dict(value)
+    raise ConfigError(f"{name}: expected {_type_name(hint)}, got {value!r}")
+
+
+def _type_name(hint: Any) -> str:
+    return "null" if hint is type(None) else str(hint) if typing.get_origin(hint) else getattr(hint, "__name__", str(hint))
+
+
+def _coerce(cls: type, name: str, value: Any) -> Any:
+    return _coerce_value(typing.get_type_hints(cls)[name], value, name)
 
 
 def build_config(cls: type[C], *layers: Mapping[str, Any], source: str = "config") -> C:

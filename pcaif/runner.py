@@ -73,38 +73,39 @@ def run_task(
     with default_dtype(cfg.dtype):
         job = get_task(name)(cfg)
         if job.trains:
-            metrics = {"task": name, "seed": cfg.seed, **job.train(out_dir, progress)}
-            metrics["wall_s"] = time.perf_counter() - started
-            (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
-            return metrics
-        agent, plant = job.build()
-        agent.to(cfg.device)
-        if cfg.compile:
-            agent.compile_update()
-
-        recorder = Recorder()
-        board = TensorBoardLogger(out_dir / "tb", every=cfg.log_every, step_metrics=job.step_metrics)
-        result = rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder, board], progress=progress)
-        data = recorder.data
-        metrics: dict[str, Any] = {
-            "task": name,
-            "seed": cfg.seed,
-            "steps": cfg.steps,
-            "batch_size": cfg.batch_size,
-            "ms_per_step": result.ms_per_step,
-            "free_energy_final": float(result.last.free_energy.mean()),
-            **job.metrics(data),
-        }
-        board.log_final(metrics)
-        board.close()
-        plots = [str(p.name) for p in job.plot(data, out_dir)]
-        if gif:
-            stride = max(1, cfg.steps // GIF_FRAMES)
-            frames = [job.scene(data, t) for t in range(0, cfg.steps, stride)]
-            save_gif(frames, out_dir / f"{name}.gif", extent=job.extent)
-            plots.append(f"{name}.gif")
+            metrics, files = job.train(out_dir, progress), []
+        else:
+            metrics, files = _rollout_job(job, out_dir, gif, progress)
+    metrics = {"task": name, "seed": cfg.seed, "batch_size": cfg.batch_size, **metrics}
     metrics["wall_s"] = time.perf_counter() - started
-    metrics["files"] = plots
+    metrics["files"] = files
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     log.info("%s: wrote %s", name, out_dir)
     return metrics
+
+
+def _rollout_job(job, out_dir: Path, gif: bool, progress: bool | None) -> tuple[dict[str, Any], list[str]]:
+    """Build, roll out with a recorder and TensorBoard, then plot; returns the metrics and the files written."""
+    cfg = job.cfg
+    agent, plant = job.build()
+    agent.to(cfg.device)
+    if cfg.compile:
+        agent.compile_update()
+    recorder = Recorder()
+    board = TensorBoardLogger(out_dir / "tb", every=cfg.log_every, step_metrics=job.step_metrics)
+    result = rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder, board], progress=progress)
+    metrics: dict[str, Any] = {
+        "steps": cfg.steps,
+        "ms_per_step": result.ms_per_step,
+        "free_energy_final": float(result.last.free_energy.mean()),
+        **job.metrics(recorder.data),
+    }
+    board.log_final(metrics)
+    board.close()
+    files = [str(p.name) for p in job.plot(recorder.data, out_dir)]
+    if gif:
+        stride = max(1, cfg.steps // GIF_FRAMES)
+        frames = [job.scene(recorder.data, t) for t in range(0, cfg.steps, stride)]
+        save_gif(frames, out_dir / f"{job.name}.gif", extent=job.extent)
+        files.append(f"{job.name}.gif")
+    return metrics, files

@@ -34,13 +34,26 @@ def run(task: str, steps: int = STEPS, seed: int = 0, **overrides):
     return rec.data
 
 
+def run_from(task: str, start_angles: torch.Tensor) -> dict:
+    """A rollout whose plant starts each batch element at its own joint angles ``(B, J)``."""
+    _, agent, plant = build(task, batch_size=start_angles.shape[0])
+    plant.reset(0)
+    plant.angles = start_angles.clone()
+    plant.observe()
+    rec = Recorder()
+    rollout(agent, plant, STEPS, callbacks=[rec], progress=False, reset=False)
+    return rec.data
+
+
 @pytest.mark.parametrize("task", ["reach", "track"])
 def test_batch_equals_separate_runs(task):
-    batch = run(task, batch_size=3)
-    single = run(task, batch_size=1)
+    starts = torch.tensor([[0.0], [0.7], [-1.2]])
+    batch = run_from(task, starts)
     for b in range(3):
+        single = run_from(task, starts[b : b + 1])
         for key in ("mu_x/arm", "action", "free_energy"):
             assert_close(batch[key][:, b], single[key][:, 0], FLOAT32, msg=f"{task} {key} element {b}")
+    assert not torch.allclose(batch["mu_x/arm"][:, 0], batch["mu_x/arm"][:, 1])  # the elements differ
 
 
 def test_batch_equals_separate_runs_with_different_starts():

@@ -131,3 +131,20 @@ def test_unit_construction_errors():
         Unit("u", (3,), init_state=torch.zeros(2))
     with pytest.raises(ValueError, match="unit names must be unique"):
         Agent([Unit("u", (1,)), Unit("u", (1,))], dt=0.1)
+
+
+def test_config_list_elements_device_and_links_are_checked():
+    with pytest.raises(ConfigError, match=r"lengths\[1\]: expected float, got 'b'"):
+        resolve_config("affordances", {"lengths": [1.0, "b", 2.0]})
+    with pytest.raises(ConfigError, match=r"ball_start must have 2 entries"):
+        resolve_config("affordances", {"ball_start": [1.0]})
+    with pytest.raises(ConfigError, match="device: 'cdua' is not a torch device"):
+        resolve_config("reach", {"device": "cdua"})
+    with pytest.raises(ConfigError, match=r"targets\[0\].link: 9 is not a link of this 4-link body"):
+        resolve_config("reach_avoid", {"targets": [{"name": "ball", "start": [1.0, 1.0], "link": 9}]})
+
+
+def test_missing_proprioception_for_the_action_map():
+    agent, plant = reach_agent()
+    with pytest.raises(ValueError, match="the action map needs the observation 'arm/proprio'"):
+        agent.step(inputs={"arm": {}})

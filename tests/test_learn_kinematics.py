@@ -67,4 +67,18 @@ def test_pcaif_train_from_a_config_file_with_a_loaded_dataset(tmp_path):
     assert main(["train", str(config), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["samples"] == 60 and "length_error_rel_max" not in metrics  # no ground truth for loaded data
+    assert {"task", "seed", "steps", "batch_size", "wall_s", "ms_per_step", "free_energy_final", "files"} <= set(metrics)
     assert main(["train", str(config), "--set", "nope=1"]) == 2
+
+
+def test_resume_continues_exactly(tmp_path):
+    """Two epochs, a checkpoint, two more epochs equal four epochs in one go."""
+    base = {"samples": 120, "minibatch": 40, "checkpoint_every": 2}
+    straight = train(resolve_config("learn_kinematics", {**base, "epochs": 4}), tmp_path / "a", progress=False)
+    train(resolve_config("learn_kinematics", {**base, "epochs": 2}), tmp_path / "b", progress=False)
+    resumed = train(
+        resolve_config("learn_kinematics", {**base, "epochs": 4, "resume": str(tmp_path / "b" / "checkpoint.pt")}),
+        tmp_path / "c",
+        progress=False,
+    )
+    assert resumed["lengths"] == straight["lengths"]

@@ -196,8 +196,11 @@ def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True) -> d
     start_epoch = 0
     if cfg.resume:
         state = torch.load(cfg.resume, weights_only=False)
+        if abs(state["scale"] - scale) > 1e-6 * scale:
+            raise ValueError(f"resume: the checkpoint was trained on data of reach {state['scale']}, these have {scale}")
         agent.load_state_dict(state["agent"])
         optimizer.load_state_dict(state["optimizer"])
+        generator.set_state(state["generator"])  # the minibatch order continues where it stopped
         start_epoch = state["epoch"]
     truth = None if cfg.data else torch.tensor(cfg.true_lengths)
     writer = SummaryWriter(str(out_dir / "tb"))
@@ -206,8 +209,8 @@ def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True) -> d
         free_energy = run_epoch(agent, ie, optimizer, angles, positions, batch, cfg, generator)
         history.append(log_epoch(writer, epoch + 1, free_energy, ie.lengths.detach().cpu() * scale, truth))
         if (epoch + 1) % cfg.checkpoint_every == 0 or epoch + 1 == cfg.epochs:
-            state = {"agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1, "scale": scale}
-            torch.save(state, out_dir / "checkpoint.pt")
+            state = {"agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1}
+            torch.save({**state, "scale": scale, "generator": generator.get_state()}, out_dir / "checkpoint.pt")
     writer.close()
     steps = max(1, (cfg.epochs - start_epoch) * (n // batch))
     metrics = {"steps": steps, "ms_per_step": 1000 * (time.perf_counter() - started) / steps, "epochs": cfg.epochs, "samples": n}

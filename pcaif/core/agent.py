@@ -33,8 +33,9 @@ class Agent(nn.Module):
     and to the proprioceptive observation, then updates
 
     * states (``eq:hidden_update``): ``μ̃ₓ ← μ̃ₓ + Δt (D μ̃ₓ − ∂F/∂μ̃ₓ)``;
-    * causes (``eq:v_update``): ``μ̃ᵥ ← μ̃ᵥ + r Δt (D μ̃ᵥ − ∂F/∂μ̃ᵥ)``, i.e. ``μᵥ ← μᵥ − r Δt ∂F/∂μᵥ``
-      for a single order (``r`` is the unit's ``cause_rate``, 1 by default);
+    * causes (``eq:v_update``): ``μ̃ᵥ ← μ̃ᵥ + Δt (D μ̃ᵥ − r ∂F/∂μ̃ᵥ)``, i.e. ``μᵥ ← μᵥ − r Δt ∂F/∂μᵥ``
+      for a single order (``r`` is the unit's ``cause_rate``, 1 by default: it scales the gradient, not
+      the path's own motion ``D μ̃ᵥ``);
     * action (``eq:motor``): ``a ← a − Δt_a (∂õ_p/∂a)ᵀ ∂F/∂õ_p`` through the :class:`ActionMap`.
 
     Batch elements never interact: ``F`` is a sum of per-agent terms, so every gradient is per agent.
@@ -161,7 +162,11 @@ class Agent(nn.Module):
 
     def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:
         am = self.action_map
-        return None if am is None else inputs[am.unit][am.modality]
+        if am is None:
+            return None
+        if am.modality not in inputs.get(am.unit, {}):
+            raise ValueError(f"agent: the action map needs the observation '{am.unit}/{am.modality}', which the step did not get")
+        return inputs[am.unit][am.modality]
 
     def _with_proprio_obs(self, inputs: Inputs, obs_p: torch.Tensor | None) -> dict:
         inputs = {n: dict(d) for n, d in inputs.items()}
@@ -203,7 +208,7 @@ class Agent(nn.Module):
         new_beliefs = {}
         for name, (mu_x, mu_v) in beliefs.items():
             new_x = self._descend(mu_x, grads.pop(0), self.dt)
-            new_v = None if mu_v is None else self._descend(mu_v, grads.pop(0), self.dt * self.units[name].cause_rate)
+            new_v = None if mu_v is None else self._descend(mu_v, grads.pop(0), self.dt, self.units[name].cause_rate)
             new_beliefs[name] = (new_x, new_v)
         new_action = None
         if obs_p is not None:
@@ -213,9 +218,9 @@ class Agent(nn.Module):
         return new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()}
 
     @staticmethod
-    def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float) -> torch.Tensor:
+    def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float = 1.0) -> torch.Tensor:
         grad = torch.zeros_like(mu) if grad is None else grad
-        return (mu + dt * (shift(mu) - grad)).detach()
+        return (mu + dt * (shift(mu) - rate * grad)).detach()
 
     def step(self, obs: Mapping[str, torch.Tensor] | None = None, inputs: Inputs | None = None) -> StepOutput:
         """Read the plant's observations ``obs`` (through the sensors) and/or explicit ``inputs``, infer and act.

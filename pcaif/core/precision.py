@@ -59,7 +59,6 @@ class Precision(nn.Module):
         self.name = name
         self.learnable = learnable
         self._checked: set[torch.Size] = set()  # error shapes already known to fit
-        self._checked: set[torch.Size] = set()  # error shapes already known to fit
         log_value = value.log()
         if learnable:
             self.log_value = nn.Parameter(log_value)

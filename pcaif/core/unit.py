@@ -111,8 +111,8 @@ class Unit(nn.Module):
         cause_orders: ``Kv ≥ 1``; ``Kv = 1`` is the static update of ``eq:v_update``, more orders make the
             cause a path that is updated like the states.
         init_cause: initial 0th order of the causes.
-        cause_rate: relative step size of the cause update (a time constant: the cause moves
-            ``cause_rate`` times as fast as the states). Stiff causes, e.g. gains of large attractors,
+        cause_rate: scale of the gradient step of the causes (a time constant: the cause descends
+            ``cause_rate`` times as fast as the states; the path's own motion ``D μ̃ᵥ`` is not scaled). Stiff causes, e.g. gains of large attractors,
             need a rate below 1 to stay stable at a given ``dt``.
         batch_size: number of independent agents ``B``.
     """

@@ -1,0 +1,69 @@
+"""Generalized coordinates beyond the paper's two orders, against closed forms (float64).
+
+* a cause path ``ṽ = [v, v']`` with the attractor ``f = k (v − x) + v'`` and a cause rate ``r``:
+  ``μ̃ᵥ ← μ̃ᵥ + Δt (D μ̃ᵥ − r ∂F/∂μ̃ᵥ)`` with the gradient derived by hand;
+* a likelihood declared ``linear`` predicts the same higher orders as the jvp path.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from pcaif import Agent, Attractor, Likelihood, Precision, Unit, generalized_prediction
+from tests.common import EXACT, assert_close
+
+D64 = torch.float64
+
+
+@pytest.fixture(autouse=True)
+def float64_default():
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(D64)
+    yield
+    torch.set_default_dtype(previous)
+
+
+def test_cause_path_update_with_rate():
+    g = torch.Generator().manual_seed(0)
+    b, k, dt, rate = 3, 1.7, 0.1, 0.4
+    pi_x, pi_o = torch.tensor(0.8), torch.tensor([[2.0], [0.6]])  # dynamics; target (two orders)
+    unit = Unit(
+        "u",
+        (1,),
+        orders=2,
+        dynamics=Attractor(gain=k),
+        dynamics_precision=Precision(pi_x),
+        likelihoods={"t": Likelihood(lambda x, v: v[:, 0], Precision(pi_o), linear=True)},
+        cause_shape=(1,),
+        cause_orders=2,
+        cause_rate=rate,
+        batch_size=b,
+    )
+    agent = Agent([unit], dt=dt)
+    unit.mu_x = torch.randn(b, 2, 1, generator=g)
+    unit.mu_v = torch.randn(b, 2, 1, generator=g)
+    obs = torch.randn(b, 2, 1, generator=g)
+    new, _, _, _ = agent.update({"u": {"t": obs}})
+    x, x1 = unit.mu_x[:, 0], unit.mu_x[:, 1]
+    v, v1 = unit.mu_v[:, 0], unit.mu_v[:, 1]
+    eps_x = x1 - (k * (v - x) + v1)  # dynamics error, order 0 only (K = 2)
+    eps_o = obs - unit.mu_v  # both orders of the target observation
+    dF_dv = -pi_x * k * eps_x - pi_o[0] * eps_o[:, 0]
+    dF_dv1 = -pi_x * eps_x - pi_o[1] * eps_o[:, 1]
+    expected_v = torch.stack([v + dt * (v1 - rate * dF_dv), v1 + dt * (0 - rate * dF_dv1)], dim=1)
+    assert_close(new["u"][1], expected_v, EXACT)
+    expected_x = torch.stack([x + dt * (x1 - pi_x * k * eps_x), x1 + dt * (-pi_x * eps_x)], dim=1)
+    assert_close(new["u"][0], expected_x, EXACT)
+
+
+def test_linear_likelihood_equals_the_jvp_path():
+    g = torch.Generator().manual_seed(1)
+    weights = torch.randn(3, 2, generator=g)
+
+    def fn(x, v):
+        return x @ weights + v[:, 0].sum(-1, keepdim=True)
+
+    mu_x = torch.randn(4, 3, 3, generator=g)
+    mu_v = torch.randn(4, 3, 2, generator=g)
+    assert_close(generalized_prediction(fn, mu_x, mu_v, 3, linear=True), generalized_prediction(fn, mu_x, mu_v, 3), EXACT)
