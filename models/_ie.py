@@ -21,6 +21,8 @@ from pcaif.rollout import section
 
 from ._common import ArmTaskConfig, first_step_within, proprio_noise, proprio_pathway
 
+OBSTACLE_RADIUS = 30.0  #: an obstacle's radius (plant units) when its spec gives none
+
 
 @dataclasses.dataclass
 class IEArmConfig(ArmTaskConfig):
@@ -104,9 +106,12 @@ def build_ie_arm(cfg: IEArmConfig):
     target_links = [t.get("link", -1) % links for t in cfg.targets] + [-1] * len(cfg.obstacles)
     dynamics = [ExtrinsicAttractor(target_links, cfg.attractor_gain)]
     if cfg.obstacles:
-        radius = [(o.get("radius", 30.0) + cfg.repulsion_margin) / scale for o in cfg.obstacles]
+        radius = [(o.get("radius", OBSTACLE_RADIUS) + cfg.repulsion_margin) / scale for o in cfg.obstacles]
         obstacle_idx = list(range(len(cfg.targets), len(names)))
-        dynamics += [Repulsion([i], r, cfg.repulsion_gain, ie.parent_index) for i, r in zip(obstacle_idx, radius, strict=True)]
+        dynamics += [
+            Repulsion([i], r, cfg.repulsion_gain, ie.parent_index, base=ie.base[:2].tolist())
+            for i, r in zip(obstacle_idx, radius, strict=True)
+        ]
 
     proprio, proprio_sensor, action_map = proprio_pathway(cfg, "intrinsic", links)
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
@@ -157,7 +162,7 @@ def build_ie_arm(cfg: IEArmConfig):
             o["start"],
             o.get("velocity", [0.0, 0.0]),
             bounds=o.get("bounds"),
-            size=o.get("radius", 30.0),
+            size=o.get("radius", OBSTACLE_RADIUS),
         )
         for o in cfg.obstacles
     ]
@@ -197,7 +202,7 @@ def reach_metrics(cfg: IEArmConfig, data: dict, target_links: list[int]) -> dict
         starts = joints.index_select(2, parents)
         clear = []
         for o in cfg.obstacles:
-            edge = segment_clearance(starts, ends, info[o["name"]]) - o.get("radius", 30.0)
+            edge = segment_clearance(starts, ends, info[o["name"]]) - o.get("radius", OBSTACLE_RADIUS)
             clear.append(edge.min(-1).values)
         out["min_clearance"] = float(torch.stack(clear).min())
     return out

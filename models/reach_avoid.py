@@ -20,7 +20,7 @@ import torch
 from pcaif import Task, register_task
 
 from ._common import save_figure, subplots
-from ._ie import IEArmConfig, build_ie_arm, reach_metrics
+from ._ie import OBSTACLE_RADIUS, IEArmConfig, build_ie_arm, reach_metrics
 
 
 @dataclasses.dataclass
@@ -88,5 +88,5 @@ def draw_ie_scene(cfg, data, t):
         for j, p in enumerate(parents.tolist())
     ]
     objects = [(data[f"info/{o['name']}"][t, 0], "ball", 10.0, "tab:red") for o in cfg.targets]
-    objects += [(data[f"info/{o['name']}"][t, 0], "square", o.get("radius", 30.0), "tab:green") for o in cfg.obstacles]
+    objects += [(data[f"info/{o['name']}"][t, 0], "square", o.get("radius", OBSTACLE_RADIUS), "tab:green") for o in cfg.obstacles]
     return {"arms": arms, "objects": objects, "text": f"t={t}"}

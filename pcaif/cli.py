@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.command == "list":
         for name, summary in list_tasks().items():
-            print(f"{name:16s} {summary}")
+            print(f"{name:18s} {summary}")
         return 0
     try:
         metrics = _run(args)

@@ -128,10 +128,12 @@ def test_level_parallel_energy_equals_a_loop_over_links():
     parallel = 0.5 * (x_e - ie(theta, x_e)).square().sum((1, 2, 3))
     loop = torch.zeros(2, dtype=D64)
     base = ie.base.to(D64)
-    matrices = ie.matrices(theta)  # (B, 1, L, 4, 4)
     for j, p in enumerate(body.parents):
         parent = base.expand(2, 1, 4) if p < 0 else x_e[:, :, p]
-        pred = torch.einsum("bij,bi->bj", matrices[:, 0, j], parent[:, 0])
+        c, s, length = torch.cos(theta[:, 0, j]), torch.sin(theta[:, 0, j]), body.lengths[j]
+        px, py, pc, ps = parent[:, 0].unbind(-1)
+        oc, os_ = c * pc - s * ps, s * pc + c * ps  # rotate the parent's orientation by θ_j
+        pred = torch.stack([px + length * oc, py + length * os_, oc, os_], -1)
 
         loop = loop + 0.5 * (x_e[:, 0, j] - pred).square().sum(-1)
     assert_close(parallel, loop, EXACT)

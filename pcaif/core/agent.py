@@ -14,10 +14,24 @@ from .generalized import shift
 from .sensors import SensorMap
 from .unit import Beliefs, Unit
 
-__all__ = ["Agent", "StepOutput", "Inputs"]
+__all__ = ["Agent", "StepOutput", "Update", "Inputs"]
 
 #: ``{unit name: {modality or 'eta_x'/'eta_v': tensor}}``
 Inputs = Mapping[str, Mapping[str, torch.Tensor]]
+
+
+def _leaves(beliefs: Beliefs) -> Beliefs:
+    """Detached copies of the beliefs that require grad: the leaves of one step's graph."""
+    return {n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_()) for n, (x, v) in beliefs.items()}
+
+
+class Update(NamedTuple):
+    """What :meth:`Agent.update` returns; nothing in the agent is changed."""
+
+    beliefs: Beliefs  #: ``{unit: (μ̃ₓ, μ̃ᵥ)}`` after the update
+    action: torch.Tensor | None  #: ``(B, A)`` after the update
+    free_energy: torch.Tensor  #: ``(B,)`` before the update
+    terms: dict[str, torch.Tensor]  #: ``{"unit/term": (B,)}`` before the update
 
 
 class StepOutput(NamedTuple):
@@ -142,7 +156,7 @@ class Agent(nn.Module):
         """One inference and action update as a function of ``(beliefs, inputs, action)``.
 
         Returns:
-            ``(new_beliefs, new_action, F, terms)``; nothing stored in the agent is changed.
+            an :class:`Update` ``(beliefs, action, free_energy, terms)``; nothing stored in the agent is changed.
         """
         beliefs = self.beliefs() if beliefs is None else beliefs
         action = self.action if action is None else action
@@ -175,9 +189,7 @@ class Agent(nn.Module):
         return inputs
 
     def _eager_update(self, beliefs: Beliefs, inputs: Inputs, action):
-        leaves = {
-            n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_()) for n, (x, v) in beliefs.items()
-        }
+        leaves = _leaves(beliefs)
         obs_p = self._proprio_obs(inputs)
         obs_p = None if obs_p is None else obs_p.detach().requires_grad_()
         with torch.enable_grad():
@@ -215,7 +227,7 @@ class Agent(nn.Module):
             grad_o = grads.pop(0)
             grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
             new_action = action - self.dt_action * self.action_map.vjp(action, grad_o)
-        return new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()}
+        return Update(new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()})
 
     @staticmethod
     def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float = 1.0) -> torch.Tensor:
@@ -261,10 +273,7 @@ class Agent(nn.Module):
 
         For plots of what drives an update (``fig:example_reaching`` b); not used by :meth:`step`.
         """
-        leaves = {
-            n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_())
-            for n, (x, v) in self.beliefs().items()
-        }
+        leaves = _leaves(self.beliefs())
         wrt_names = [(n, i) for n, pair in leaves.items() for i, t in enumerate(pair) if t is not None]
         wrt = [leaves[n][i] for n, i in wrt_names]
         out = {}

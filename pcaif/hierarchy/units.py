@@ -112,12 +112,22 @@ class Repulsion(nn.Module):
         obstacles: indices of the obstacle causes in ``ṽ (B, Kv, C, 2)``.
         radius: ``r`` (model units); gain: ``k``.
         parent_index: ``(L,)`` parent of each link + 1 (0 = base), for mid-points.
+        base: ``(2,)`` position of the base (the start of the root links), default the origin.
     """
 
-    def __init__(self, obstacles: Sequence[int], radius: float, gain: float, parent_index: torch.Tensor, entity: int = 0):
+    def __init__(
+        self,
+        obstacles: Sequence[int],
+        radius: float,
+        gain: float,
+        parent_index: torch.Tensor,
+        entity: int = 0,
+        base: Sequence[float] = (0.0, 0.0),
+    ):
         super().__init__()
         self.register_buffer("obstacles", torch.tensor(list(obstacles)))
         self.register_buffer("parent_index", parent_index.clone())
+        self.register_buffer("base", torch.as_tensor(base, dtype=torch.get_default_dtype()))
         self.radius, self.gain, self.entity = radius, gain, entity
 
     def _push(self, points: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
@@ -129,7 +139,8 @@ class Repulsion(nn.Module):
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         obstacles = v[:, 0].index_select(1, self.obstacles)  # (B, O, 2)
         ends = x[:, self.entity, :, :2]  # (B, L, 2)
-        starts = torch.cat([torch.zeros_like(ends[:, :1]), ends], dim=1).index_select(1, self.parent_index)
+        base = self.base.to(ends).expand_as(ends[:, :1])
+        starts = torch.cat([base, ends], dim=1).index_select(1, self.parent_index)
         push = self._push(ends, obstacles)
         mid = 0.5 * self._push(0.5 * (starts + ends), obstacles)
         push = push + mid
