@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from .action import ActionMap
+from .buffers import ResizableBuffers
 from .errors import DivergenceError
 from .generalized import shift
 from .sensors import SensorMap
@@ -40,7 +41,7 @@ class StepOutput(NamedTuple):
     action: torch.Tensor | None  #: ``(B, A)`` motor command after the update
 
 
-class Agent(nn.Module):
+class Agent(ResizableBuffers):
     r"""A set of units descending one free energy ``F = Σ_units Σ_terms E``.
 
     One :meth:`step` takes a single ``torch.autograd.grad`` of ``Σ_b F_b`` with respect to every belief
@@ -61,6 +62,8 @@ class Agent(nn.Module):
         action_map: the reflex arc; ``None`` for a purely perceptual agent.
         dt_action: ``Δt_a`` (defaults to ``dt``).
     """
+
+    _resizable = ("action",)
 
     def __init__(
         self,
@@ -108,11 +111,6 @@ class Agent(nn.Module):
         if self.action_map is not None:
             ref = next(iter(self.units.values())).mu_x
             self.action = ref.new_zeros(self.batch_size, self.action_map.action_dim)
-
-    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
-        if state_dict.get(prefix + "action") is not None:
-            self.action = torch.empty_like(state_dict[prefix + "action"])
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     # ------------------------------------------------------------------ beliefs
     def beliefs(self) -> Beliefs:

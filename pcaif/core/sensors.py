@@ -7,12 +7,13 @@ from collections.abc import Mapping, Sequence
 import torch
 from torch import nn
 
+from .buffers import ResizableBuffers
 from .errors import check_tensor
 
 __all__ = ["Sensor", "SensorMap"]
 
 
-class Sensor(nn.Module):
+class Sensor(ResizableBuffers):
     """One modality of one unit, fed from one or more keys of the plant's observations.
 
     Args:
@@ -26,6 +27,8 @@ class Sensor(nn.Module):
         scale: factor applied to the samples (a change of units at the sensory edge).
         stack: the sources are entities stacked on a new axis after the order axis, not orders.
     """
+
+    _resizable = ("history",)
 
     def __init__(
         self,
@@ -88,11 +91,6 @@ class Sensor(nn.Module):
     def reset(self) -> None:
         self.history = None
         self.count.zero_()
-
-    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
-        if state_dict.get(prefix + "history") is not None:
-            self.history = torch.empty_like(state_dict[prefix + "history"])
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
 
 class SensorMap(nn.Module):

@@ -8,6 +8,7 @@ import torch
 from torch import nn
 from torch.func import jvp
 
+from .buffers import ResizableBuffers
 from .errors import check_tensor
 from .generalized import shift_by
 from .precision import Precision, as_float_tensor
@@ -86,7 +87,7 @@ class Prior(nn.Module):
         self.register_buffer("fixed", None if mean is None or callable(mean) else torch.as_tensor(mean))
 
 
-class Unit(nn.Module):
+class Unit(ResizableBuffers):
     r"""A continuous-time unit: beliefs over a path of hidden states ``μ̃ₓ`` and, optionally, hidden causes ``μ̃ᵥ``.
 
     The unit contributes named energy terms ``½ εᵀΠε − ½ log|Π|`` per batch element (``eq:pred_error``):
@@ -116,6 +117,8 @@ class Unit(nn.Module):
             need a rate below 1 to stay stable at a given ``dt``.
         batch_size: number of independent agents ``B``.
     """
+
+    _resizable = ("mu_x", "mu_v")
 
     def __init__(
         self,
@@ -185,13 +188,6 @@ class Unit(nn.Module):
     @property
     def batch_size(self) -> int:
         return self.mu_x.shape[0] if self.mu_x.dim() > 0 else 1
-
-    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
-        # beliefs are resized to the checkpoint's batch size before they are copied
-        for key in ("mu_x", "mu_v"):
-            if prefix + key in state_dict and state_dict[prefix + key] is not None:
-                setattr(self, key, torch.empty_like(state_dict[prefix + key]))
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     # ------------------------------------------------------------------ energy
     def _prior_mean(self, prior: Prior, key: str, inputs: Mapping, beliefs: Beliefs) -> torch.Tensor:
