@@ -134,70 +134,17 @@ class AffordancesTask(Task):
 
     def build(self):
         cfg = self.cfg
-        joints, entities = len(cfg.lengths), 1 + len(OBJECTS)
-        lengths = torch.tensor(cfg.lengths)
-        scale = float(lengths.sum())
-        proprio, proprio_sensor, action_map = proprio_pathway(cfg, "arm", joints)
-        # one visual modality with an entity axis: the hand (entity 0) and the objects
-        vision = Likelihood(HandPositions(lengths, scale), Precision(cfg.pi_visual, name="arm/vision"))
-        likelihoods = {"proprio": proprio, "vision": vision}
-        init = torch.deg2rad(torch.tensor(cfg.arm_init_deg)).expand(entities, joints)
-
-        def cause_prior(beliefs):
-            mu_t = beliefs["touch"][0][:, 0].detach()  # (B, 1); top-down only
-            s = torch.sigmoid(cfg.cause_link_gain * (mu_t - cfg.touch_threshold))
-            return torch.cat([1 - s, s], dim=-1)  # (B, 2): [v_ball, v_square]
-
-        arm = Unit(
-            "arm",
-            (entities, joints),
-            orders=2,
-            init_state=init,
-            dynamics=copy_intentions(entities, joints, [1 + i for i in range(len(OBJECTS))]),
-            dynamics_precision=Precision(cfg.pi_dynamics, name="arm/dynamics"),
-            likelihoods=likelihoods,
-            cause_shape=(len(OBJECTS),),
-            init_cause=torch.tensor([1.0, 0.0]),
-            prior_v=Prior(Precision(cfg.pi_cause_prior, name="arm/prior_v"), mean=cause_prior),
-            cause_rate=cfg.cause_rate,
-            batch_size=cfg.batch_size,
-        )
-        touch = Unit(
-            "touch",
-            (1,),
-            orders=2,
-            dynamics=Latch(cfg.touch_strength, cfg.touch_threshold, cfg.touch_steepness),
-            dynamics_precision=Precision(cfg.pi_touch_dynamics, name="touch/dynamics"),
-            likelihoods={"touch": Likelihood(lambda x, v: x, Precision(cfg.pi_touch, name="touch/touch"), linear=True)},
-            batch_size=cfg.batch_size,
-        )
+        scale = float(sum(cfg.lengths))
+        arm, proprio_sensor, action_map = arm_unit(cfg, scale)
         sensors = [
             proprio_sensor,
             Sensor(["hand", *OBJECTS], "arm", "vision", scale=1 / scale, stack=True),
             Sensor("touch_ball", "touch", "touch"),
         ]
-        agent = Agent([arm, touch], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.dt_action)
-        objects = [
-            ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=cfg.touch_radius / 2),
-            ObjectSpec(
-                "square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=cfg.touch_radius / 2
-            ),
-        ]
-        noise = proprio_noise(cfg)
-        if cfg.noise_visual > 0:
-            noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
-        plant = ArmWorld(
-            cfg.lengths,
-            cfg.arm_init_deg,
-            limits_deg=cfg.limits_deg,
-            dt=cfg.dt,
-            objects=objects,
-            touch_radius=cfg.touch_radius,
-            noise=noise,
-            batch_size=cfg.batch_size,
-            device=cfg.device,
+        agent = Agent(
+            [arm, touch_unit(cfg)], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.dt_action
         )
-        return agent, plant
+        return agent, scene_plant(cfg)
 
     @staticmethod
     def _distances(info):
@@ -252,3 +199,73 @@ class AffordancesTask(Task):
         r = self.cfg.touch_radius / 2
         objects = [(data["info/ball"][t, 0], "ball", r, "tab:red"), (data["info/square"][t, 0], "square", r, "tab:gray")]
         return {"arms": arms, "objects": objects, "text": f"t={t}"}
+
+
+def cause_prior_from_touch(cfg: AffordancesConfig):
+    """``η_v = [1 − s, s]``, ``s = σ(β (μ_t − θ))``: the tactile belief sets the causes' prior (top-down only)."""
+
+    def cause_prior(beliefs):
+        mu_t = beliefs["touch"][0][:, 0].detach()  # (B, 1)
+        s = torch.sigmoid(cfg.cause_link_gain * (mu_t - cfg.touch_threshold))
+        return torch.cat([1 - s, s], dim=-1)  # (B, 2): [v_ball, v_square]
+
+    return cause_prior
+
+
+def arm_unit(cfg: AffordancesConfig, scale: float):
+    """The factorised arm unit (self, ball, square) with its proprioceptive pathway."""
+    joints, entities = len(cfg.lengths), 1 + len(OBJECTS)
+    proprio, proprio_sensor, action_map = proprio_pathway(cfg, "arm", joints)
+    # one visual modality with an entity axis: the hand (entity 0) and the objects
+    vision = Likelihood(HandPositions(torch.tensor(cfg.lengths), scale), Precision(cfg.pi_visual, name="arm/vision"))
+    arm = Unit(
+        "arm",
+        (entities, joints),
+        orders=2,
+        init_state=torch.deg2rad(torch.tensor(cfg.arm_init_deg)).expand(entities, joints),
+        dynamics=copy_intentions(entities, joints, [1 + i for i in range(len(OBJECTS))]),
+        dynamics_precision=Precision(cfg.pi_dynamics, name="arm/dynamics"),
+        likelihoods={"proprio": proprio, "vision": vision},
+        cause_shape=(len(OBJECTS),),
+        init_cause=torch.tensor([1.0, 0.0]),
+        prior_v=Prior(Precision(cfg.pi_cause_prior, name="arm/prior_v"), mean=cause_prior_from_touch(cfg)),
+        cause_rate=cfg.cause_rate,
+        batch_size=cfg.batch_size,
+    )
+    return arm, proprio_sensor, action_map
+
+
+def touch_unit(cfg: AffordancesConfig) -> Unit:
+    """The tactile belief: a latch observed by the touch sensor."""
+    return Unit(
+        "touch",
+        (1,),
+        orders=2,
+        dynamics=Latch(cfg.touch_strength, cfg.touch_threshold, cfg.touch_steepness),
+        dynamics_precision=Precision(cfg.pi_touch_dynamics, name="touch/dynamics"),
+        likelihoods={"touch": Likelihood(lambda x, v: x, Precision(cfg.pi_touch, name="touch/touch"), linear=True)},
+        batch_size=cfg.batch_size,
+    )
+
+
+def scene_plant(cfg: AffordancesConfig) -> ArmWorld:
+    """The arm with the ball and the square moving in straight lines."""
+    size = cfg.touch_radius / 2
+    objects = [
+        ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=size),
+        ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=size),
+    ]
+    noise = proprio_noise(cfg)
+    if cfg.noise_visual > 0:
+        noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
+    return ArmWorld(
+        cfg.lengths,
+        cfg.arm_init_deg,
+        limits_deg=cfg.limits_deg,
+        dt=cfg.dt,
+        objects=objects,
+        touch_radius=cfg.touch_radius,
+        noise=noise,
+        batch_size=cfg.batch_size,
+        device=cfg.device,
+    )
