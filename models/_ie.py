@@ -95,50 +95,62 @@ class IEArmConfig(ArmTaskConfig):
         return chain(self.lengths, self.init_deg, self.limits_deg or None)
 
 
+def extrinsic_dynamics(cfg: IEArmConfig, ie: PlanarIE, target_links: list[int], scale: float) -> SumDynamics:
+    """Attraction of the chosen links to the targets, repulsion of every link from each obstacle."""
+    parts = [ExtrinsicAttractor(target_links, cfg.attractor_gain)]
+    for k, obstacle in enumerate(cfg.obstacles):
+        radius = (obstacle.get("radius", OBSTACLE_RADIUS) + cfg.repulsion_margin) / scale
+        parts.append(Repulsion([len(cfg.targets) + k], radius, cfg.repulsion_gain, ie.parent_index, base=ie.base[:2].tolist()))
+    return SumDynamics(parts)
+
+
+def extrinsic_dynamics_precision(cfg: IEArmConfig, links: int, target_links: list[int]) -> Precision:
+    """``Πₓ`` per extrinsic entry: attracted positions, other positions, orientations."""
+    pi = torch.full((1, 1, links, 4), cfg.pi_dynamics_free)  # (orders - 1, E, L, 4)
+    pi[..., 2:] = cfg.pi_dynamics_orientation
+    pi[0, 0, sorted({j for j in target_links if j >= 0}), :2] = cfg.pi_dynamics
+    return Precision(pi, name="extrinsic/dynamics")
+
+
+def scene_specs(cfg: IEArmConfig) -> list[ObjectSpec]:
+    """Targets (balls) and obstacles (squares) of the plant."""
+    specs = [
+        ObjectSpec(t["name"], "ball", "linear", t["start"], t.get("velocity", [0.0, 0.0]), bounds=t.get("bounds"), size=10.0)
+        for t in cfg.targets
+    ]
+    for o in cfg.obstacles:
+        velocity, size = o.get("velocity", [0.0, 0.0]), o.get("radius", OBSTACLE_RADIUS)
+        specs.append(ObjectSpec(o["name"], "square", "linear", o["start"], velocity, bounds=o.get("bounds"), size=size))
+    return specs
+
+
 def build_ie_arm(cfg: IEArmConfig):
-    """Agent and plant of an IE-arm task."""
+    """Agent, plant and the attracted link of each target, for an IE-arm task."""
     body = cfg.body()
     scale = float(sum(body.lengths))
-    model_body = BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links])
-    ie = PlanarIE(model_body)
+    ie = PlanarIE(BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]))
     links = len(body)
     names = [t["name"] for t in cfg.targets] + [o["name"] for o in cfg.obstacles]
     target_links = [t.get("link", -1) % links for t in cfg.targets] + [-1] * len(cfg.obstacles)
-    dynamics = [ExtrinsicAttractor(target_links, cfg.attractor_gain)]
-    if cfg.obstacles:
-        radius = [(o.get("radius", OBSTACLE_RADIUS) + cfg.repulsion_margin) / scale for o in cfg.obstacles]
-        obstacle_idx = list(range(len(cfg.targets), len(names)))
-        dynamics += [
-            Repulsion([i], r, cfg.repulsion_gain, ie.parent_index, base=ie.base[:2].tolist())
-            for i, r in zip(obstacle_idx, radius, strict=True)
-        ]
-
     proprio, proprio_sensor, action_map = proprio_pathway(cfg, "intrinsic", links)
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
-    objects = Likelihood(
-        lambda x, v: v[:, 0],
-        Precision(torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1), name="extrinsic/objects"),
-        linear=True,
-    )
-    init = torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0)  # (1, L)
-    pi_dyn = torch.full((1, 1, links, 4), cfg.pi_dynamics_free)  # (orders - 1, E, L, 4)
-    attracted = sorted({j for j in target_links if j >= 0})
-    pi_dyn[..., 2:] = cfg.pi_dynamics_orientation
-    pi_dyn[0, 0, attracted, :2] = cfg.pi_dynamics
+    pi_objects = torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1)
+    objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
+    starts = torch.tensor([t["start"] for t in cfg.targets] + [o["start"] for o in cfg.obstacles]) / scale
     unit_i, unit_e = ie_units(
         ie,
-        init,
+        torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),  # (1, L)
         Precision(cfg.pi_extrinsic, name="extrinsic/ie"),
         link_orders=cfg.link_orders,
         intrinsic={"likelihoods": {"proprio": proprio}},
         extrinsic={
             "likelihoods": {"vision": vision, "objects": objects},
-            "dynamics": SumDynamics(dynamics),
-            "dynamics_precision": Precision(pi_dyn, name="extrinsic/dynamics"),
+            "dynamics": extrinsic_dynamics(cfg, ie, target_links, scale),
+            "dynamics_precision": extrinsic_dynamics_precision(cfg, links, target_links),
             "cause_shape": (len(names), 2),
             "cause_orders": 2,
             "cause_rate": cfg.cause_rate,
-            "init_cause": torch.tensor([t["start"] for t in cfg.targets] + [o["start"] for o in cfg.obstacles]) / scale,
+            "init_cause": starts,
         },
         batch_size=cfg.batch_size,
     )
@@ -150,24 +162,8 @@ def build_ie_arm(cfg: IEArmConfig):
         ]
     )
     agent = Agent([unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
-    specs = [
-        ObjectSpec(t["name"], "ball", "linear", t["start"], t.get("velocity", [0.0, 0.0]), bounds=t.get("bounds"), size=10.0)
-        for t in cfg.targets
-    ]
-    specs += [
-        ObjectSpec(
-            o["name"],
-            "square",
-            "linear",
-            o["start"],
-            o.get("velocity", [0.0, 0.0]),
-            bounds=o.get("bounds"),
-            size=o.get("radius", OBSTACLE_RADIUS),
-        )
-        for o in cfg.obstacles
-    ]
     plant = ArmWorld.from_body(
-        body, dt=cfg.dt, objects=specs, noise=proprio_noise(cfg), batch_size=cfg.batch_size, device=cfg.device
+        body, dt=cfg.dt, objects=scene_specs(cfg), noise=proprio_noise(cfg), batch_size=cfg.batch_size, device=cfg.device
     )
     return agent, plant, target_links
 
