@@ -36,6 +36,7 @@ import dataclasses
 import itertools
 
 import torch
+from torch import nn
 
 from pcaif import (
     ArmWorld,
@@ -62,6 +63,7 @@ TARGETS = ("t1", "t2", "t3")  #: entities 1–3 of the hidden states; intentions
 N = 1 + len(TARGETS)
 MODALITIES = ("contact", "intention", "progress")
 NEVER = -(10**9)  #: "no touch yet" in the contact memory
+NO_PLAN = -1  #: "no previous plan" in :attr:`SequencePlanner.planned`
 
 
 def state_index(p: int, a: int, g: int) -> int:
@@ -109,34 +111,46 @@ def sequence_preferences(order: list[int], step: float, wrong: float, stay: floa
     return [torch.zeros(N), intention, progress]
 
 
-class SequencePlanner:
-    """The discrete level as a window listener of :class:`~pcaif.hybrid.HybridAgent`.
+class SequencePlanner(nn.Module):
+    """The discrete level as a window listener of :class:`~pcaif.hybrid.HybridAgent` (a submodule of it).
 
     At each window's end: one discrete step on the contact outcome ``(B,)`` and the cause's log-evidence
-    ``l`` ``(B, N)`` (hook b), then ``H_v ← A_int s_{τ+1}`` for the chosen action (hook a). Counts
-    :attr:`replans` ``(B,)``.
+    ``l`` ``(B, N)`` (hook b), then ``H_v ← A_int s_{τ+1}`` for the chosen action (hook a). Its state is
+    in buffers (the discrete agent's beliefs and generator, ``planned`` and ``replans``), so it moves and
+    checkpoints with the hybrid agent.
 
     Args:
         model: the :class:`~pcaif.discrete.DiscreteModel` of :func:`sequence_transitions` etc.
         horizon, gamma: policy depth and precision.
         contact: callable returning the contact outcome ``(B,)`` of the current step.
+
+    Buffers: ``planned`` ``(B,)``, the next action of the previous best policy (``NO_PLAN`` before the
+    first window); ``replans`` ``(B,)``, the windows whose chosen goal differed from it.
     """
 
     def __init__(self, model: DiscreteModel, horizon: int, gamma: float, contact, batch_size: int):
+        super().__init__()
         policies = Policies.enumerate([N], horizon)
         settings = DiscreteSettings(gamma=gamma)
         self.agent = DiscreteAgent(model, policies, list(MODALITIES), settings=settings, batch_size=batch_size)
         self.contact = contact
-        self.planned: torch.Tensor | None = None  # (B,): next action of the previous best policy
-        self.replans = torch.zeros(batch_size, dtype=torch.long)
+        device = model.B_0.device
+        self.register_buffer("planned", torch.full((batch_size,), NO_PLAN, dtype=torch.long, device=device))
+        self.register_buffer("replans", torch.zeros(batch_size, dtype=torch.long, device=device))
 
-    def __call__(self, cause: CategoricalCause, log_evidence: torch.Tensor) -> None:
-        out = self.agent.step({"contact": self.contact(), "intention": log_evidence})
+    def reset(self, batch_size: int | None = None) -> None:
+        """The discrete agent back to ``D`` (:meth:`~pcaif.discrete.DiscreteAgent.reset`), no plan, no replans."""
+        self.agent.reset(batch_size)
+        self.planned = torch.full((self.agent.batch_size,), NO_PLAN, dtype=torch.long, device=self.planned.device)
+        self.replans = torch.zeros_like(self.planned)
+
+    def forward(self, cause: CategoricalCause, log_evidence: torch.Tensor) -> None:
+        out = self.agent.step({"contact": self.contact().to(self.planned.device), "intention": log_evidence})
         chosen = out.action[:, 0].long()
-        if self.planned is not None:
-            self.replans += (chosen != self.planned).long()
+        self.replans += ((self.planned != NO_PLAN) & (chosen != self.planned)).long()
         best = self.agent.q_pi.argmax(-1)
-        self.planned = self.agent.policies.actions[best, 1, 0] if self.agent.policies.horizon > 1 else chosen
+        planned = self.agent.policies.actions[best, 1, 0] if self.agent.policies.horizon > 1 else chosen
+        self.planned = planned.to(self.planned)
         prior = predicted_outcomes(self.agent.model, self.agent.prior)[MODALITIES.index("intention")]
         cause.set_prior(prior / prior.sum(-1, keepdim=True))
 
@@ -169,7 +183,7 @@ class SequenceWorld:
     def reset(self, seed: int | None = None) -> Observation:
         self.t = 0
         obs = self.world.reset(seed)
-        self.last_touch = torch.full((self.batch_size, len(TARGETS)), NEVER, dtype=torch.long)
+        self.last_touch = torch.full((self.batch_size, len(TARGETS)), NEVER, dtype=torch.long, device=obs["hand"].device)
         return self._with_contact(obs)
 
     def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
@@ -300,7 +314,8 @@ class SequenceTask(Task):
         preferences = sequence_preferences(cfg.order, cfg.step_preference, cfg.wrong_preference, cfg.stay_preference)
         start = torch.zeros(N**3)
         start[state_index(0, 0, 0)] = 1.0
-        return DiscreteModel(sequence_likelihoods(cfg.touch_noise), [sequence_transitions(cfg.rho)], preferences, [start])
+        A, B = sequence_likelihoods(cfg.touch_noise), [sequence_transitions(cfg.rho)]
+        return DiscreteModel(A, B, preferences, [start], device=cfg.device)
 
     @staticmethod
     def _contact(plant: SequenceWorld):

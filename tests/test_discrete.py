@@ -436,3 +436,156 @@ def test_bad_policies_and_observations():
         agent.step({"cue": torch.zeros(1, 3)})
     with pytest.raises(ValueError, match="learn_A needs a model built with pA"):
         DiscreteAgent(agent.model, agent.policies, w.modalities, settings=DiscreteSettings(learn_A=True))
+
+
+# ---------------------------------------------------------------------- checkpoints, devices, setters (review findings)
+def tmaze_learner(batch: int, seed: int):
+    """A T-maze agent that learns ``A`` (and samples its actions), with its process."""
+    w = tmaze(dtype=F64)
+    pA = [a * 4 + 0.25 for a in w.A]  # soft counts: the learned A moves every step
+    settings = DiscreteSettings(learn_A=True, action_selection="stochastic", action_precision=2.0)
+    model = DiscreteModel(None, w.B, w.C, w.D, pA=pA, dtype=F64)
+    agent = DiscreteAgent(model, Policies.enumerate([4, 1], 2), w.modalities, batch_size=batch, seed=seed, settings=settings)
+    plant = CategoricalProcess(
+        DiscreteModel(w.A, w.B, None, w.D, dtype=F64), w.modalities, w.factors, batch_size=batch, trial_length=3
+    )
+    return agent, plant
+
+
+def test_checkpoint_resume_with_learned_A_equals_the_uninterrupted_run():
+    """Finding 1: the caches derived from A follow a load_state_dict, so a resumed learner plans with the learned A."""
+    whole = recorded(*tmaze_learner(4, seed=3), 12, seed=7)
+    agent, plant = tmaze_learner(4, seed=3)
+    first = recorded(agent, plant, 5, seed=7)
+    resumed, plant2 = tmaze_learner(4, seed=99)
+    resumed.load_state_dict(agent.state_dict())
+    plant2.load_state_dict(plant.state_dict())
+    rest = recorded(resumed, plant2, 7, seed=None, reset=False)
+    for key in ("action", "mu_x/states", "mu_x/expected_free_energy", "mu_x/policies"):
+        assert torch.equal(torch.cat([first[key], rest[key]]), whole[key]), key
+    for a, la in zip(resumed.model.A, resumed.model._log_A, strict=True):
+        assert torch.equal(la, torch.log(a.clamp_min(torch.finfo(F64).eps)))
+
+
+def model_snapshot(model: DiscreteModel) -> dict[str, torch.Tensor]:
+    """Every buffer and every cache of ``model``, cloned."""
+    out = {k: v.clone() for k, v in model.state_dict().items()}
+    for name in ("_log_A", "_B_T"):
+        out.update({f"{name}{i}": t.clone() for i, t in enumerate(getattr(model, name))})
+    out.update({name: getattr(model, name).clone() for name in ("_A_flat", "_ambiguity", "_log_C", "_state_costs")})
+    return out
+
+
+def test_rejected_set_A_and_set_D_leave_the_model_unchanged():
+    """Finding 2: candidates are validated before anything is assigned (shapes, sums, modality count, batch sizes)."""
+    gen = torch.Generator().manual_seed(13)
+    A = [rand_simplex(gen, 3, 3, 2), rand_simplex(gen, 2, 3, 2)]
+    B = [rand_simplex(gen, 3, 3, 2), rand_simplex(gen, 2, 2, 1)]
+    D = [rand_simplex(gen, 2, 3, axis=1), rand_simplex(gen, 2)]  # D[0] per agent: the model's batch is 2
+    model = DiscreteModel(None, B, None, D, pA=[a * 5 for a in A], dtype=F64)
+    before = model_snapshot(model)
+    bad_sum = [A[0].clone(), A[1].clone()]
+    bad_sum[1][:, 2, 1] *= 1.5
+    rejected_A = [
+        ({"A": bad_sum}, r"A\[1\] \(modality 1\): columns must sum to 1"),
+        ({"A": A[:1]}, r"A: expected 2 modalities, got 1"),
+        ({"A": [rand_simplex(gen, 3, 3, 3, 2, axis=1), A[1]]}, r"leading batch sizes.*A\[0\]: 3.*D\[0\]: 2"),
+        ({"A": A, "pA": [a * 5 for a in A[:1]]}, r"pA: expected 2 modalities, got 1"),
+        ({"A": A, "pA": [-a for a in A]}, r"pA\[0\]: .*negative"),
+    ]
+    for kwargs, message in rejected_A:
+        with pytest.raises(ValueError, match=message):
+            model.set_A(**kwargs)
+        after = model_snapshot(model)
+        assert after.keys() == before.keys() and all(torch.equal(after[k], before[k]) for k in before), message
+    bad_D = rand_simplex(gen, 2)
+    bad_D[0] += 0.5
+    rejected_D = [
+        ({"D": [D[0], bad_D]}, r"D\[1\] \(factor 1\): columns must sum to 1"),
+        ({"D": D[:1]}, r"D: expected 2 factors, got 1"),
+        ({"D": [rand_simplex(gen, 3, 3, axis=1), rand_simplex(gen, 2, 2, axis=1)]}, r"leading batch sizes.*D\[0\]: 3, D\[1\]: 2"),
+        ({"D": D, "pD": D}, r"pD: the model has no Dirichlet counts over D"),
+    ]
+    for kwargs, message in rejected_D:
+        with pytest.raises(ValueError, match=message):
+            model.set_D(**kwargs)
+        after = model_snapshot(model)
+        assert all(torch.equal(after[k], before[k]) for k in before), message
+    # an accepted set_A refreshes the caches: ln A is recomputed from the new A
+    new = [rand_simplex(gen, 3, 3, 2), rand_simplex(gen, 2, 3, 2)]
+    model.set_A(new)
+    assert_close(model._log_A[0][0], new[0].log())
+    assert_close(model._A_flat[0], torch.cat([new[0].reshape(3, 6), new[1].reshape(2, 6)]))
+
+
+def test_batch_size_errors_name_the_tensors_and_sizes():
+    """Finding 7: every batch-size error names the offending tensor and both sizes."""
+    gen = torch.Generator().manual_seed(14)
+    A = [rand_simplex(gen, 2, 2, 3, axis=1)]  # (B, O, S) = (2, 2, 3)
+    B = [rand_simplex(gen, 3, 3, 1)]
+    with pytest.raises(ValueError, match=r"leading batch sizes must be 1 or one common size, got A\[0\]: 2, D\[0\]: 3"):
+        DiscreteModel(A, B, None, [rand_simplex(gen, 3, 3, axis=1)], dtype=F64)
+    model = DiscreteModel(A, B, dtype=F64)
+    with pytest.raises(ValueError, match=r"batch_size 4: A\[0\] has batch size 2"):
+        DiscreteAgent(model, Policies.enumerate([1], 1), ["m0"], batch_size=4)
+    with pytest.raises(ValueError, match=r"process: A\[0\] has batch size 2; A, B and D must be shared"):
+        CategoricalProcess(model, ["m0"], ["f0"])
+    with pytest.raises(ValueError, match=r"process: needs 1 modality and 1 factor names, got \['m0', 'm1'\] and \['f0'\]"):
+        CategoricalProcess(DiscreteModel([a[0] for a in A], B, dtype=F64), ["m0", "m1"], ["f0"])
+
+
+def test_generator_stays_on_the_cpu_and_a_move_keeps_the_sample_stream():
+    """Finding 4: the generator does not follow the buffers (a CUDA generator cannot take a CPU state, nor the
+    reverse); samples are drawn on it and the action is moved to the model's device. A move (here a
+    dtype move, the only one a CPU machine has) keeps the stream: same actions as an agent never moved."""
+    whole = recorded(*tmaze_pair(6, seed=5), 9, seed=2)
+    agent, plant = tmaze_pair(6, seed=5)
+    first = recorded(agent, plant, 4, seed=2)
+    agent.to(torch.float32)  # a no-op conversion that still runs _apply
+    rest = recorded(agent, plant, 5, seed=None, reset=False)
+    assert torch.equal(torch.cat([first["action"], rest["action"]]), whole["action"])
+    assert agent.generator.device.type == "cpu" and agent.action.device == agent.model.B_0.device
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_stochastic_agent_on_cuda_draws_the_cpu_run_actions():
+    """Finding 4 on a GPU: a stochastic agent moved to CUDA samples without a generator/device mismatch,
+    and (the generator being the CPU one) draws the actions of the same agent on the CPU."""
+    w = tmaze(dtype=F64)
+    gen = torch.Generator().manual_seed(4)
+    seq = [{k: torch.randint(0, n, (6,), generator=gen) for k, n in zip(w.modalities, (4, 3, 2), strict=True)} for _ in range(6)]
+    agents = [tmaze_pair(6, seed=5)[0].to(F64), tmaze_pair(6, seed=5)[0].to(F64).to("cuda")]
+    for obs in seq:
+        cpu, cuda = agents[0].step(obs), agents[1].step({k: v.cuda() for k, v in obs.items()})
+        assert cuda.action.device.type == "cuda" and torch.equal(cuda.action.cpu(), cpu.action)
+
+
+def test_evidence_is_validated_once_a_step(monkeypatch):
+    """Finding 8: the agent checks the evidence once, before (outside) the possibly compiled step."""
+    import pcaif.discrete.agent as agent_module
+    import pcaif.discrete.inference as inference_module
+
+    calls = []
+    original = inference_module.check_evidence
+
+    def counting(*args):
+        calls.append(1)
+        return original(*args)
+
+    monkeypatch.setattr(inference_module, "check_evidence", counting)
+    monkeypatch.setattr(agent_module, "check_evidence", counting)
+    agent, _ = tmaze_pair(2, seed=0, selection="deterministic")
+    agent.step({"location": torch.zeros(2, dtype=torch.long)})
+    assert len(calls) == 1
+
+
+def test_one_normalisation_tolerance():
+    """Finding 8: the tolerance has one home, used by the model, the policies' habits and the hybrid causes."""
+    import inspect
+
+    import pcaif.hybrid.cause
+    from pcaif.discrete.model import NORMALISATION_ATOL
+
+    assert pcaif.hybrid.cause.NORMALISATION_ATOL is NORMALISATION_ATOL
+    assert inspect.signature(Policies).parameters["atol"].default is NORMALISATION_ATOL
+    assert inspect.signature(DiscreteModel).parameters["atol"].default is NORMALISATION_ATOL

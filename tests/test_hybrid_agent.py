@@ -286,3 +286,45 @@ def test_bad_input_and_divergent_evidence_leave_the_agent_unchanged():
         huge.step(inputs=observations(1, 1, seed=9)[0])
     for key, value in snapshot(huge).items():
         assert torch.equal(value, before[key]), key
+
+
+class FlakyListener(torch.nn.Module):
+    """A module listener with state: counts its calls, sets the cause's prior, then raises when ``armed``."""
+
+    def __init__(self):
+        super().__init__()
+        self.register_buffer("calls", torch.zeros((), dtype=torch.long))
+        self.armed = False
+
+    def forward(self, cause: CategoricalCause, log_evidence: torch.Tensor) -> None:
+        self.calls += 1
+        cause.set_prior(torch.tensor([0.1, 0.1, 0.8]))
+        if self.armed:
+            raise RuntimeError("listener failed")
+
+
+def test_a_listener_that_raises_undoes_the_step():
+    """Finding 5: a listener raising at a window's end leaves the agent (its units, sensors, causes, evidence,
+    window counter and module listeners) as before the step; the retried step gives the run that never failed."""
+    inputs = observations(7, 1, seed=10)
+    counter = FlakyListener()
+    reference = make_agent(window=3, listeners=[counter])
+    expected = run(reference, inputs)
+    plain = []
+    listener = FlakyListener()
+    agent = make_agent(window=3, listeners=[lambda cause, evidence: plain.append(1), listener])
+    run(agent, inputs[:2])
+    before = snapshot(agent)
+    listener.armed = True
+    with pytest.raises(RuntimeError, match="listener failed"):
+        agent.step(inputs=inputs[2])  # the third step ends the window
+    after = snapshot(agent)
+    assert after.keys() == before.keys()
+    for key, value in after.items():
+        assert torch.equal(value, before[key]), key
+    assert int(agent.causes["goal"].step_in_window) == 2 and int(agent.t) == 2
+    listener.armed = False
+    resumed = run(agent, inputs[2:])
+    assert_close(torch.stack(resumed), torch.stack(expected[2:]), EXACT)
+    assert int(listener.calls) == int(counter.calls) == 2 and len(plain) == 3  # the plain one also ran in the failed step
+    assert "listener_modules.0.calls" in before  # the module listener's state is the agent's, hence restored

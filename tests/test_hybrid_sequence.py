@@ -7,11 +7,12 @@ with another order, jittered targets and proprioceptive noise, while ``t3`` is m
 
 from __future__ import annotations
 
+import io
+
 import pytest
 import torch
 
-from models.sequence import N, SequencePlanner, SequenceTask, sequence_likelihoods, sequence_preferences, sequence_transitions
-from pcaif.discrete import DiscreteModel
+from models.sequence import N, SequencePlanner, SequenceTask
 from pcaif.hybrid import CategoricalCause
 from pcaif.rollout import Recorder, rollout
 from pcaif.runner import resolve_config
@@ -54,13 +55,21 @@ def test_the_discrete_level_follows_the_order_in_its_preferences(order):
 
 
 def test_the_order_lives_in_c_alone():
-    """Two orders give the same A, B and D; only C differs."""
-    assert torch.equal(sequence_transitions(0.5), sequence_transitions(0.5))
-    c1 = sequence_preferences([1, 2, 3], 6.0, -12.0, -0.1)[2]
-    c2 = sequence_preferences([3, 2, 1], 6.0, -12.0, -0.1)[2]
+    """Two orders give the same A, B and D buffers; only C differs, by the values written out by hand."""
+    first = SequenceTask(resolve_config("sequence", {"order": [1, 2, 3]}))._discrete_model()
+    second = SequenceTask(resolve_config("sequence", {"order": [3, 1, 2]}))._discrete_model()
+    for name in ("A", "B", "D"):
+        for x, y in zip(getattr(first, name), getattr(second, name), strict=True):
+            assert torch.equal(x, y), name
+    c1, c2 = first.C[2][0], second.C[2][0]  # the progress modality (p, a), index p * N + a
     assert not torch.equal(c1, c2)
-    assert c1[0 * N + 1] == 6.0 and c1[1 * N + 2] == 12.0 and c1[2 * N + 3] == 18.0 and c1[3 * N + 1] == -12.0
-    DiscreteModel(sequence_likelihoods(0.05), [sequence_transitions(0.5)], sequence_preferences([1, 2, 3], 6.0, -12.0, -0.1))
+    for c, wanted in ((c1, [(0, 1), (1, 2), (2, 3)]), (c2, [(0, 3), (3, 1), (1, 2)])):
+        by_hand = torch.full((N * N,), -12.0)
+        by_hand[0] = 0.0  # (none, none): the start
+        for k, (p, a) in enumerate(wanted):
+            by_hand[p * N + a] = 6.0 * (k + 1)
+        assert torch.equal(c, by_hand)
+    assert torch.equal(first.C[0], second.C[0]) and torch.equal(first.C[1], second.C[1])
 
 
 def test_plant_moves_the_target_and_remembers_contacts():
@@ -93,6 +102,59 @@ def test_metrics_on_hand_made_records():
     assert job.first_touches(data).tolist() == [[1, 3, 5], [2, 0, 4]]
     m = job.metrics(data)
     assert m["success"] == 0.5 and m["steps_per_target"] == [1.0, 2.0, 2.0] and m["replans"] is None
+
+
+def planner_state(job: SequenceTask) -> dict[str, torch.Tensor]:
+    planner = job.planner
+    return {"states": planner.agent.states, "t": torch.tensor(planner.agent.t), "replans": planner.replans}
+
+
+def build(cfg):
+    job = SequenceTask(cfg)
+    return (job, *job.build())
+
+
+def test_checkpoint_resume_across_window_boundaries_is_exact():
+    """Finding 3: the discrete planner is part of the agent's state, so agent + plant state dicts saved mid-window
+    (step 25, windows of 10) resume bit for bit: the next 35 steps (three window ends) equal the uninterrupted run."""
+    cfg = resolve_config("sequence", {"steps": 60})
+    uninterrupted, agent, plant = build(cfg)
+    whole = Recorder()
+    rollout(agent, plant, 60, seed=cfg.seed, callbacks=[whole], progress=False)
+    job, agent, plant = build(cfg)
+    first = Recorder()
+    rollout(agent, plant, 25, seed=cfg.seed, callbacks=[first], progress=False)
+    buffer = io.BytesIO()
+    torch.save({"agent": agent.state_dict(), "plant": plant.state_dict()}, buffer)
+    buffer.seek(0)
+    saved = torch.load(buffer, weights_only=False)
+    resumed_job, resumed, plant2 = build(cfg)
+    resumed.load_state_dict(saved["agent"])
+    plant2.load_state_dict(saved["plant"])
+    rest = Recorder()
+    rollout(resumed, plant2, 35, seed=None, callbacks=[rest], progress=False, reset=False)
+    for key, value in whole.data.items():
+        assert torch.equal(torch.cat([first.data[key], rest.data[key]]), value), key
+    expected = planner_state(uninterrupted)
+    assert int(expected["t"]) == 6  # windows ended at steps 10, 20, …, 60
+    for key, value in planner_state(resumed_job).items():
+        assert torch.equal(value, expected[key]), key
+
+
+def test_the_planner_moves_and_resets_with_the_agent():
+    """Finding 3: ``agent.to()`` reaches the discrete level (buffers and caches), and ``agent.reset()`` restarts it."""
+    cfg = resolve_config("sequence", {"steps": 12})
+    job, agent, plant = build(cfg)
+    agent.to(torch.float64)
+    planner = job.planner
+    assert planner.agent.model.A_0.dtype == torch.float64 and planner.agent.model._A_flat.dtype == torch.float64
+    rollout(agent, plant, 12, seed=0, progress=False)
+    assert planner.agent.t == 1 and planner.agent.states.dtype == torch.float64
+    agent.reset()
+    start = torch.zeros(N**3, dtype=torch.float64)
+    start[0] = 1.0  # D: nothing reached, goal "stay"
+    assert planner.agent.t == 0 and torch.equal(planner.agent.states[0], start)
+    assert planner.replans.tolist() == [0] and planner.planned.tolist() == [-1]
 
 
 def test_touches_the_targets_in_order_while_one_is_moved():

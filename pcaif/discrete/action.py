@@ -41,11 +41,15 @@ def select_action(
         mode: ``"deterministic"`` (argmax; ties go to the lowest index) or ``"stochastic"``
             (a sample of ``σ(α ln p(u))``, i.e. ``p(u)^α`` renormalised, as pymdp's ``alpha``).
         precision: ``α`` of the stochastic mode.
-        generator: the random source of the stochastic mode.
+        generator: the random source of the stochastic mode. The draw happens on the generator's device
+            and the actions are moved to the marginals' device, so a CPU generator serves marginals on
+            any device (and draws the same actions from the same marginals there).
     """
     if mode not in ACTION_MODES:
         raise ValueError(f"action selection: mode must be one of {ACTION_MODES}, got {mode!r}")
     if mode == "deterministic":
         return torch.stack([p.argmax(-1) for p in marginals], -1)
-    picks = [torch.multinomial(torch.softmax(precision * log_stable(p), -1), 1, generator=generator)[:, 0] for p in marginals]
-    return torch.stack(picks, -1)
+    device = marginals[0].device if generator is None else generator.device
+    probs = [torch.softmax(precision * log_stable(p), -1).to(device) for p in marginals]
+    picks = [torch.multinomial(p, 1, generator=generator)[:, 0] for p in probs]
+    return torch.stack(picks, -1).to(marginals[0].device)

@@ -69,7 +69,9 @@ class DiscreteAgent(nn.Module):
         factors: names of the state factors (for logs); default ``factor0, …``.
         settings: :class:`DiscreteSettings`.
         batch_size: ``B``.
-        seed: seed of the agent's generator (stochastic action selection).
+        seed: seed of the agent's generator (stochastic action selection). The generator stays on the CPU
+            when the agent moves (its state is in ``state_dict`` and loads on any device); actions are
+            drawn there from the marginals and moved back (:func:`~pcaif.discrete.select_action`).
         name: prefix of the free-energy terms (``<name>/complexity``, ``<name>/inaccuracy``).
 
     With ``learn_A``/``learn_D`` the model's counts are made per agent (``(B, …)``, in place) and keep
@@ -100,7 +102,7 @@ class DiscreteAgent(nn.Module):
         self.modalities = list(modalities)
         self.factors = list(factors) if factors is not None else [f"factor{f}" for f in range(model.num_factors)]
         self.units = nn.ModuleDict()  # no continuous units: the TensorBoard sink logs no causes
-        self.generator = torch.Generator(device=model.B_0.device)
+        self.generator = torch.Generator()  # on the CPU, whatever the model's device (see select_action)
         self.seed = seed
         self._tree = None
         self._per_agent_counts(batch_size)
@@ -170,7 +172,8 @@ class DiscreteAgent(nn.Module):
 
     def set_extra_state(self, state: dict) -> None:
         self.t = state["t"]
-        self.generator.set_state(state["generator"])
+        self.generator.set_state(state["generator"].cpu())
+        self._tree = None  # rebuilt from the loaded model on the next step
         self._history = [([q.clone() for q in qs], a.clone()) for qs, a in state["history"]]
 
     def _apply(self, fn, recurse=True):
@@ -204,7 +207,7 @@ class DiscreteAgent(nn.Module):
         if obs.get(NEW_TRIAL) is not None:
             self._start_trials(obs[NEW_TRIAL].bool())
         prior = self.prior
-        r = self.infer(prior, evidence)
+        r = self._infer(prior, evidence)
         s = self.settings
         action = select_action(r.marginals, s.action_selection, s.action_precision, self.generator)
         if s.learn_A:
@@ -214,7 +217,12 @@ class DiscreteAgent(nn.Module):
         return StepOutput(r.complexity + r.inaccuracy, terms, action.to(r.q_pi.dtype))
 
     def infer(self, prior: Sequence[torch.Tensor], evidence: Sequence[torch.Tensor | None]) -> StepResult:
-        """States, ``G``, ``q(π)`` and action marginals from ``prior`` and ``evidence``; changes nothing."""
+        """States, ``G``, ``q(π)`` and action marginals from ``prior`` and ``evidence`` (checked); changes nothing."""
+        check_evidence(self.model, evidence, self.batch_size)
+        return self._infer(prior, evidence)
+
+    def _infer(self, prior: Sequence[torch.Tensor], evidence: Sequence[torch.Tensor | None]) -> StepResult:
+        """:meth:`infer` for evidence already checked (by :meth:`evidence`)."""
         if self._tree is None:
             self._tree = policy_tree(self.model, self.policies)
             self._onehots = first_actions(self.policies, self.model.dtype)
@@ -303,6 +311,8 @@ def _check_compatible(model: DiscreteModel, policies: Policies, modalities, sett
         raise ValueError("learn_A needs a model built with pA (Dirichlet counts over A)")
     if settings.learn_D and model.pD is None:
         raise ValueError("learn_D needs a model built with pD (Dirichlet counts over D)")
-    sizes = {t.shape[0] for t in model.A + model.B + model.C + model.D + [policies.habits]} - {1}
-    if sizes - {batch_size}:
-        raise ValueError(f"model and habits have batch size(s) {sorted(sizes)}, the agent {batch_size}")
+    tensors = {f"{name}[{i}]": t for name in ("A", "B", "C", "D") for i, t in enumerate(getattr(model, name))}
+    tensors["habits E"] = policies.habits
+    wrong = [f"{key} has batch size {t.shape[0]}" for key, t in tensors.items() if t.shape[0] not in (1, batch_size)]
+    if wrong:
+        raise ValueError(f"batch_size {batch_size}: {', '.join(wrong)} (model tensors and habits must have 1 or batch_size)")

@@ -94,8 +94,9 @@ class DiscreteModel(nn.Module):
         self._register("D", [_batched(d, 1) for d in D])
         self._register("pA", None if pA is None else [_batched(_as_tensor(p, dtype, device), 1 + self.num_factors) for p in pA])
         self._register("pD", None if pD is None else [_batched(_as_tensor(p, dtype, device), 1) for p in pD])
-        _check_batch_sizes(self)
+        _check_batch_sizes({name: self._list(name) for name in ("A", "B", "C", "D")})
         self.refresh()
+        self.register_load_state_dict_post_hook(_refresh_after_load)
 
     # ------------------------------------------------------------------ storage
     def _register(self, name: str, tensors: list[torch.Tensor] | None) -> None:
@@ -171,21 +172,57 @@ class DiscreteModel(nn.Module):
         self._state_costs = torch.stack([self._ambiguity.expand(batch, n), preference.expand(batch, n)], -1)  # (B_m, N, 2)
 
     def set_A(self, A: Sequence[torch.Tensor], pA: Sequence[torch.Tensor] | None = None) -> None:
-        """Replace the likelihoods (and their counts), e.g. after learning; shapes as in the constructor."""
+        """Replace the likelihoods (and their counts), e.g. after learning; shapes as in the constructor.
+
+        Raises:
+            ValueError: as the constructor, also for a number of modalities other than the model's, counts
+                for a model built without ``pA``, or a batch size that does not fit ``B``, ``C``, ``D``;
+                nothing is changed.
+        """
+        A = self._candidates("A", A, 1 + self.num_factors, self.num_modalities)
+        _check_likelihoods(A, self.num_states, self.atol)
+        pA = self._candidate_counts("A", pA, A)
+        _check_batch_sizes({"A": A, "B": self.B, "C": self.C, "D": self.D})
         for m, a in enumerate(A):
-            setattr(self, f"A_{m}", _batched(a, 1 + self.num_factors))
+            setattr(self, f"A_{m}", a)
         for m, p in enumerate(pA or []):
-            setattr(self, f"pA_{m}", _batched(p, 1 + self.num_factors))
-        _check_likelihoods(self.A, self.num_states, self.atol)
+            setattr(self, f"pA_{m}", p)
         self.refresh()
 
     def set_D(self, D: Sequence[torch.Tensor], pD: Sequence[torch.Tensor] | None = None) -> None:
-        """Replace the initial-state priors (and their counts)."""
+        """Replace the initial-state priors (and their counts).
+
+        Raises:
+            ValueError: as :meth:`set_A`, for ``D`` and ``pD``; nothing is changed.
+        """
+        D = self._candidates("D", D, 1, self.num_factors)
+        _check_priors(D, self.num_states, self.atol)
+        pD = self._candidate_counts("D", pD, D)
+        _check_batch_sizes({"A": self.A, "B": self.B, "C": self.C, "D": D})
         for f, d in enumerate(D):
-            setattr(self, f"D_{f}", _batched(d, 1))
+            setattr(self, f"D_{f}", d)
         for f, p in enumerate(pD or []):
-            setattr(self, f"pD_{f}", _batched(p, 1))
-        _check_priors(self.D, self.num_states, self.atol)
+            setattr(self, f"pD_{f}", p)
+
+    def _candidates(self, name: str, tensors: Sequence[torch.Tensor], event_dims: int, count: int) -> list[torch.Tensor]:
+        """``tensors`` in the model's dtype and device with their leading batch dimension; checks their number."""
+        what = "modalities" if name.endswith("A") else "factors"
+        if len(tensors) != count:
+            raise ValueError(f"{name}: expected {count} {what}, got {len(tensors)}")
+        return [_batched(_as_tensor(t, self.dtype, self.B_0.device), event_dims) for t in tensors]
+
+    def _candidate_counts(self, name: str, counts, probs: list[torch.Tensor]) -> list[torch.Tensor] | None:
+        """Dirichlet counts ``p<name>`` checked against the model and the new ``probs`` (one per tensor, same shapes)."""
+        if counts is None:
+            return None
+        if getattr(self, f"_n_p{name}") == 0:
+            raise ValueError(f"p{name}: the model has no Dirichlet counts over {name} (build it with p{name})")
+        counts = self._candidates(f"p{name}", counts, probs[0].dim() - 1, len(probs))
+        for i, (p, q) in enumerate(zip(counts, probs, strict=True)):
+            _check_finite_nonnegative(f"p{name}[{i}]", p)
+            if p.shape != q.shape:
+                raise ValueError(f"p{name}[{i}]: expected the shape of {name}[{i}], {tuple(q.shape)}, got {tuple(p.shape)}")
+        return counts
 
     def _apply(self, fn, recurse=True):
         out = super()._apply(fn, recurse)
@@ -280,7 +317,15 @@ def _check_priors(D: list[torch.Tensor], num_states: list[int], atol: float) -> 
         _check_columns(name, d, d.dim() - 1, atol)
 
 
-def _check_batch_sizes(model: DiscreteModel) -> None:
-    sizes = {t.shape[0] for name in ("A", "B", "C", "D") for t in model._list(name)} - {1}
-    if len(sizes) > 1:
-        raise ValueError(f"A, B, C, D: leading batch sizes must be 1 or one common size, got {sorted(sizes)}")
+def _check_batch_sizes(tensors: dict[str, list[torch.Tensor]]) -> None:
+    """Raise unless the leading sizes of ``{name: tensors}`` are 1 or one common size, naming every batched tensor."""
+    sizes = {f"{name}[{i}]": int(t.shape[0]) for name, ts in tensors.items() for i, t in enumerate(ts)}
+    batched = {key: size for key, size in sizes.items() if size != 1}
+    if len(set(batched.values())) > 1:
+        shown = ", ".join(f"{key}: {size}" for key, size in batched.items())
+        raise ValueError(f"A, B, C, D: leading batch sizes must be 1 or one common size, got {shown}")
+
+
+def _refresh_after_load(model: DiscreteModel, incompatible_keys) -> None:
+    """``load_state_dict`` post hook: rebuild the cached tensors from the loaded ``A``, ``B`` and ``C``."""
+    model.refresh()

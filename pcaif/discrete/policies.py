@@ -8,6 +8,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from .model import NORMALISATION_ATOL
+
 __all__ = ["Policies"]
 
 
@@ -27,7 +29,9 @@ class Policies(nn.Module):
         torch.Size([16, 2, 2])
     """
 
-    def __init__(self, actions, num_controls: Sequence[int], habits: torch.Tensor | None = None, atol: float = 1e-5):
+    def __init__(
+        self, actions, num_controls: Sequence[int], habits: torch.Tensor | None = None, atol: float = NORMALISATION_ATOL
+    ):
         super().__init__()
         actions = torch.as_tensor(actions, dtype=torch.long)
         num_controls = [int(u) for u in num_controls]

@@ -38,9 +38,16 @@ class CategoricalProcess:
         trial_length: int | None = None,
     ):
         if len(modalities) != process.num_modalities or len(factors) != process.num_factors:
-            raise ValueError(f"process: needs {process.num_modalities} modality and {process.num_factors} factor names")
-        if any(t.shape[0] != 1 for t in process.A + process.B + process.D):
-            raise ValueError("process: A, B and D must be shared (no batch dimension)")
+            raise ValueError(
+                f"process: needs {process.num_modalities} modality and {process.num_factors} factor names, "
+                f"got {list(modalities)} and {list(factors)}"
+            )
+        for name in ("A", "B", "D"):
+            for i, t in enumerate(getattr(process, name)):
+                if t.shape[0] != 1:
+                    raise ValueError(
+                        f"process: {name}[{i}] has batch size {t.shape[0]}; A, B and D must be shared (no batch dimension)"
+                    )
         if trial_length is not None and trial_length < 1:
             raise ValueError(f"process: trial_length must be >= 1, got {trial_length}")
         self.process, self.modalities, self.factors = process, list(modalities), list(factors)

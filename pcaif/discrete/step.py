@@ -40,20 +40,19 @@ def infer_and_plan(
     iterations: int,
     tree: list[PrefixLevel] | None = None,
     onehots: list[torch.Tensor] | None = None,
-    check: bool = True,
 ) -> StepResult:
     """State inference (the update after ``eq:disc_fe``), ``G`` (``eq:exp``), ``q(π)``, the action marginals,
     the marginal predicted next state and the next empirical prior ``B_u s`` for every action ``u``.
 
     Args:
-        prior: empirical prior ``F × (B, S_f)``; evidence: per modality an index, a log-evidence or ``None``.
+        prior: empirical prior ``F × (B, S_f)``; evidence: per modality an index, a log-evidence or ``None``,
+            already checked (:func:`~pcaif.discrete.inference.check_evidence`): the check is data-dependent and
+            stays outside this function, which may be compiled.
         gamma: policy precision; iterations: fixed-point iterations of the multi-factor state update.
         tree, onehots: :func:`~pcaif.discrete.policy_tree` and
             :func:`~pcaif.discrete.action.first_actions`, if already computed.
-        check: validate the evidence (:func:`~pcaif.discrete.inference.check_evidence`); off where the
-            caller has (a data-dependent check would split a compiled graph).
     """
-    ll = log_likelihood(model, evidence, prior[0].shape[0], check)
+    ll = log_likelihood(model, evidence, prior[0].shape[0], check=False)
     qs = posterior(ll, prior, iterations)
     complexity, inaccuracy = free_energy_from_log_likelihood(qs, prior, ll)
     evaluation = evaluate_policies(model, qs, policies, tree)

@@ -2,6 +2,7 @@ r"""An agent with hybrid units: continuous inference every step, Bayesian model 
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping, Sequence
 
 import torch
@@ -15,7 +16,8 @@ from .unit import HybridUnit
 
 __all__ = ["HybridAgent", "WindowListener"]
 
-#: ``listener(cause, log_evidence (B, M))``, called at the end of each window before ``eq:disc_v``
+#: ``listener(cause, log_evidence (B, M))``, called at the end of each window before ``eq:disc_v``; an
+#: ``nn.Module`` listener is a submodule of the agent (moved by ``to``, saved in ``state_dict``)
 WindowListener = Callable[[CategoricalCause, torch.Tensor], None]
 
 
@@ -33,13 +35,18 @@ class HybridAgent(Agent):
        model reads ``l`` there and may call ``cause.set_prior``), and ``v ← σ(ln H_v + l)`` (``eq:disc_v``);
     3. the accumulation starts over and the new ``v`` is written to the units' ``μ_v``.
 
+    If a listener raises, the whole step is undone (see :meth:`step`).
+
     It runs in the library's control loop unchanged: ``pcaif.rollout(agent, plant, steps)``.
 
     Args:
         units: as for :class:`~pcaif.Agent`.
         hybrids: one :class:`HybridUnit` per hybrid unit (a unit appears at most once).
         causes: the :class:`CategoricalCause` objects the hybrids name; several hybrids may share one.
-        listeners: window listeners ``fn(cause, log_evidence)``.
+        listeners: window listeners ``fn(cause, log_evidence)``, called in this order. Those that are
+            ``nn.Module``\ s (e.g. a discrete level with its own state) are held in
+            :attr:`listener_modules`, so ``to()``, ``state_dict()`` and ``load_state_dict()`` reach them;
+            plain callables are allowed too.
         dt, sensors, action_map, dt_action: as for :class:`~pcaif.Agent`.
 
     Raises:
@@ -62,6 +69,7 @@ class HybridAgent(Agent):
         self.hybrids = nn.ModuleDict({h.unit_name: h for h in hybrids})
         self.causes = nn.ModuleDict({c.name: c for c in causes})
         self.listeners = list(listeners)
+        self.listener_modules = nn.ModuleList([fn for fn in listeners if isinstance(fn, nn.Module)])
         self._pending: dict[str, torch.Tensor] = {}
         self._write_causes()
 
@@ -91,12 +99,16 @@ class HybridAgent(Agent):
 
     # ------------------------------------------------------------------ state
     def reset(self, batch_size: int | None = None) -> None:
-        """As :meth:`Agent.reset`, and every cause back to its initial prior with no evidence."""
+        """As :meth:`Agent.reset`, every cause back to its initial prior with no evidence, and every module
+        listener that has a ``reset(batch_size)`` reset."""
         super().reset(batch_size)
         for cause in self.causes.values():
             cause.reset(self.batch_size)
         for h in self.hybrids.values():
             h.reset(self.batch_size)
+        for listener in self.listener_modules:
+            if callable(getattr(listener, "reset", None)):
+                listener.reset(self.batch_size)
         self._write_causes()
 
     def _write_causes(self) -> None:
@@ -122,8 +134,23 @@ class HybridAgent(Agent):
         Raises:
             ValueError, DivergenceError: as :meth:`Agent.step`, also for a non-finite log-evidence; the
                 agent and its causes are unchanged.
+            Exception: whatever a listener raises at a window's end; the whole step is undone (beliefs,
+                action, sensors, ``t``, the evidence, the causes and every ``nn.Module`` listener are as
+                before the call), so the step can be retried. A plain-callable listener must undo its own
+                changes before it raises.
         """
+        ending = bool(self.listeners) and any(int(c.step_in_window) + 1 >= c.window for c in self.causes.values())
+        before = self._snapshot() if ending else None
         out = super().step(obs, inputs)
+        try:
+            self._after_continuous_step()
+        except BaseException:
+            if before is not None:
+                self._restore(before)
+            raise
+        return out
+
+    def _after_continuous_step(self) -> None:
         for name, evidence in self._pending.items():
             self.hybrids[name].accumulate(evidence, self.dt)
         self._pending = {}
@@ -131,7 +158,6 @@ class HybridAgent(Agent):
             if cause.advance():
                 self._end_window(cause)
         self._write_causes()
-        return out
 
     def _end_window(self, cause: CategoricalCause) -> None:
         members = self.members(cause.name)
@@ -144,3 +170,17 @@ class HybridAgent(Agent):
         cause.compare(evidence)
         for h in members:
             h.reset(self.batch_size)
+
+    # ------------------------------------------------------------------ undo
+    def _snapshot(self) -> tuple[dict, list[tuple[nn.Module, str]]]:
+        """The whole state (``state_dict``, cloned) and the buffers that are ``None`` (absent from it)."""
+        state = {k: v.clone() if isinstance(v, torch.Tensor) else copy.deepcopy(v) for k, v in self.state_dict().items()}
+        empty = [(m, name) for m in self.modules() for name, b in m._buffers.items() if b is None]
+        return state, empty
+
+    def _restore(self, snapshot: tuple[dict, list[tuple[nn.Module, str]]]) -> None:
+        state, empty = snapshot
+        for module, name in empty:
+            module._buffers[name] = None
+        self.load_state_dict(state)
+        self._pending = {}

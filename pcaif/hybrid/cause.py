@@ -6,12 +6,10 @@ import torch
 from torch import nn
 
 from ..core.errors import check_tensor
+from ..discrete.model import NORMALISATION_ATOL  # how far Σ_m H_m may be from 1 (float32 A s rounds to ~1e-7 an entry)
 from .reduction import model_comparison
 
-__all__ = ["CategoricalCause", "NORMALISATION_ATOL"]
-
-#: how far ``Σ_m H_m`` may be from 1 (float32 products such as ``A s`` round to about 1e-7 an entry)
-NORMALISATION_ATOL = 1e-5
+__all__ = ["CategoricalCause"]
 
 
 class CategoricalCause(nn.Module):

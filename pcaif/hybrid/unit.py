@@ -61,12 +61,11 @@ class HybridUnit(nn.Module):
         intentions = self._check_unit(unit)
         self.unit_name, self.cause, self.count = unit.name, cause, intentions.count
         self.state_shape = unit.state_shape
-        n = int(torch.Size(self.state_shape).numel())
         self.register_buffer("posterior_precision", self._positive("posterior_precision", posterior_precision, self.state_shape))
         self.register_buffer("reduced_precisions", None)
         if reduced_precisions is not None:
             self.reduced_precisions = self._positive("reduced_precisions", reduced_precisions, (self.count, *self.state_shape))
-        self._check_reduced_posterior(self._prior_precision(unit), n)
+        self._check_reduced_posterior(self._prior_precision(unit))
         self.register_buffer("accumulated", torch.zeros(unit.batch_size, self.count))
 
     # ------------------------------------------------------------------ checks
@@ -95,7 +94,7 @@ class HybridUnit(nn.Module):
                 f"hybrid unit '{self.unit_name}': {field} of shape {tuple(value.shape)} does not broadcast to {tuple(shape)}"
             ) from None
 
-    def _check_reduced_posterior(self, prior_precision: torch.Tensor, n: int) -> None:
+    def _check_reduced_posterior(self, prior_precision: torch.Tensor) -> None:
         reduced = prior_precision if self.reduced_precisions is None else self.reduced_precisions
         if (self.posterior_precision + reduced - prior_precision <= 0).any():
             raise ValueError(
