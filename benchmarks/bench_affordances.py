@@ -9,31 +9,21 @@ reference implementation's figure (DESIGN.md §5, 2-core CPU, single agent) is p
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
+from _timing import time_rollout
 
-from pcaif import rollout
 from pcaif.runner import resolve_config
 from pcaif.tasks import get_task
 
 REFERENCE_MS_PER_STEP = 3.3  #: the paper's code, affordances task, 2-core CPU
-WARMUP_STEPS = 20
 
 
 def measure(batch: int, steps: int, compiled: bool) -> tuple[float, float]:
     """Returns (ms per step, seconds spent compiling)."""
     cfg = resolve_config("affordances", {"batch_size": batch})
     agent, plant = get_task("affordances")(cfg).build()
-    compile_s = 0.0
-    if compiled:
-        start = time.perf_counter()
-        agent.compile_update()
-        rollout(agent, plant, 3, progress=False)
-        compile_s = time.perf_counter() - start
-    rollout(agent, plant, WARMUP_STEPS, progress=False)
-    result = rollout(agent, plant, steps, progress=False)
-    return result.ms_per_step, compile_s
+    return time_rollout(agent, plant, steps, compiled)
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

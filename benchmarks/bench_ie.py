@@ -9,16 +9,14 @@ Chains of 4, 8, 23 and 28 links reaching one target with the last link; one perc
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
+from _timing import time_rollout
 
 from models._ie import IEArmConfig, build_ie_arm
-from pcaif import rollout
 
 SIZES = (4, 8, 23, 28)
 REFERENCE = {8: "6.0 (autograd, 8-DoF + fingers)", 28: "0.35 (hand-derived numpy, 28-DoF tree)"}
-WARMUP_STEPS = 10
 
 
 def config(links: int, batch: int) -> IEArmConfig:
@@ -30,14 +28,7 @@ def config(links: int, batch: int) -> IEArmConfig:
 
 def measure(links: int, batch: int, steps: int, compiled: bool) -> tuple[float, float]:
     agent, plant, _ = build_ie_arm(config(links, batch))
-    compile_s = 0.0
-    if compiled:
-        start = time.perf_counter()
-        agent.compile_update()
-        rollout(agent, plant, 3, progress=False)
-        compile_s = time.perf_counter() - start
-    rollout(agent, plant, WARMUP_STEPS, progress=False)
-    return rollout(agent, plant, steps, progress=False).ms_per_step, compile_s
+    return time_rollout(agent, plant, steps, compiled)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -36,6 +36,14 @@ class ArmTaskConfig(TaskConfig):
             raise ConfigError(f"noise_proprio must be >= 0, got {self.noise_proprio}")
 
 
+class ArmTask(Task):
+    """A task whose config has the arm's ``lengths``: the drawing area covers the arm's reach."""
+
+    @property
+    def extent(self) -> float:
+        return 1.05 * sum(self.cfg.lengths)
+
+
 def select_self(x: torch.Tensor, v=None) -> torch.Tensor:
     """``g_p``: the joint angles of the self (entity 0 of a ``(B, N, J)`` state, or a ``(B, J)`` state)."""
     return x[:, 0] if x.dim() == 3 else x

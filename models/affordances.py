@@ -25,7 +25,6 @@ from pcaif import (
     Prior,
     Sensor,
     SensorMap,
-    Task,
     Unit,
     planar_forward_kinematics,
     register_task,
@@ -33,7 +32,7 @@ from pcaif import (
 from pcaif.config import ConfigError
 from pcaif.rollout import section
 
-from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from ._common import ArmTask, ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
 
 OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states
 
@@ -123,14 +122,10 @@ class AffordancesConfig(ArmTaskConfig):
 
 
 @register_task
-class AffordancesTask(Task):
+class AffordancesTask(ArmTask):
     name = "affordances"
     summary = "3-DoF arm: touch a moving ball, then track a moving square (fig:example_modulation)"
     config_cls = AffordancesConfig
-
-    @property
-    def extent(self) -> float:
-        return 1.05 * sum(self.cfg.lengths)
 
     def build(self):
         cfg = self.cfg

@@ -45,7 +45,6 @@ from pcaif import (
     Precision,
     Sensor,
     SensorMap,
-    Task,
     Unit,
     planar_forward_kinematics,
     register_task,
@@ -56,7 +55,7 @@ from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, with_stay
 from pcaif.plants.base import Observation
 from pcaif.rollout import section
 
-from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from ._common import ArmTask, ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
 from .affordances import HandPositions, copy_intentions
 
 TARGETS = ("t1", "t2", "t3")  #: entities 1–3 of the hidden states; intentions and contacts 1–3 (0: stay / none)
@@ -257,14 +256,10 @@ class SequenceConfig(ArmTaskConfig):
 
 
 @register_task
-class SequenceTask(Task):
+class SequenceTask(ArmTask):
     name = "sequence"
     summary = "4-DoF arm: touch three targets in the order of a discrete model's preferences C (fig:interface)"
     config_cls = SequenceConfig
-
-    @property
-    def extent(self) -> float:
-        return 1.05 * sum(self.cfg.lengths)
 
     def build(self):
         cfg = self.cfg

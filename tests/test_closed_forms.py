@@ -31,13 +31,7 @@ from tests.common import EXACT, GRADCHECK, assert_close
 F64 = torch.float64
 
 
-@pytest.fixture(autouse=True)
-def float64_default():
-    """The library casts precisions, targets and jacobians to the default dtype: make it float64."""
-    old = torch.get_default_dtype()
-    torch.set_default_dtype(F64)
-    yield
-    torch.set_default_dtype(old)
+pytestmark = pytest.mark.usefixtures("float64_default")
 
 
 # ----------------------------------------------------------------------------- helpers

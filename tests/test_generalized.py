@@ -16,12 +16,7 @@ from tests.common import EXACT, assert_close
 D64 = torch.float64
 
 
-@pytest.fixture(autouse=True)
-def float64_default():
-    previous = torch.get_default_dtype()
-    torch.set_default_dtype(D64)
-    yield
-    torch.set_default_dtype(previous)
+pytestmark = pytest.mark.usefixtures("float64_default")
 
 
 def test_cause_path_update_with_rate():

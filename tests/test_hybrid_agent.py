@@ -19,17 +19,13 @@ from torch.distributions import Normal
 from pcaif import Attractor, Intentions, Likelihood, Precision, Prior, Unit
 from pcaif.core.errors import DivergenceError
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, stay_intention, with_stay
-from pcaif.runner import default_dtype
 from tests.common import EXACT, assert_close
 
 RHO = (1.0, -0.5)  #: the intentions' target states; the third intention is "stay"
 PI_X, PI_O, PI_VEL, DT = 1.5, 2.0, 0.8, 0.1
 
 
-@pytest.fixture(autouse=True)
-def float64():
-    with default_dtype("float64"):
-        yield
+pytestmark = pytest.mark.usefixtures("float64_default")
 
 
 def make_unit(name: str = "arm", batch: int = 1, **kw) -> Unit:

@@ -22,13 +22,7 @@ from tests.common import EXACT, assert_close
 D64 = torch.float64
 
 
-@pytest.fixture(autouse=True)
-def float64_default():
-    """Module constants (lengths, base frames) are built in the default dtype: make it float64 here."""
-    previous = torch.get_default_dtype()
-    torch.set_default_dtype(D64)
-    yield
-    torch.set_default_dtype(previous)
+pytestmark = pytest.mark.usefixtures("float64_default")
 
 
 def random_tree(n: int, generator: torch.Generator) -> BodySpec:

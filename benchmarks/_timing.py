@@ -1,0 +1,21 @@
+"""Timing shared by the benchmarks: compile (optionally), warm up, then time a rollout."""
+
+from __future__ import annotations
+
+import time
+
+from pcaif import rollout
+
+WARMUP_STEPS = 10  #: steps run before timing (allocator, caches)
+
+
+def time_rollout(agent, plant, steps: int, compiled: bool) -> tuple[float, float]:
+    """``(ms per perception–action cycle, seconds spent compiling)`` of ``agent`` on ``plant``."""
+    compile_s = 0.0
+    if compiled:
+        start = time.perf_counter()
+        agent.compile_update()
+        rollout(agent, plant, 3, progress=False)
+        compile_s = time.perf_counter() - start
+    rollout(agent, plant, WARMUP_STEPS, progress=False)
+    return rollout(agent, plant, steps, progress=False).ms_per_step, compile_s
