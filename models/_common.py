@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-from pcaif import Likelihood, LinearActionMap, Precision, Sensor
+from pcaif import Likelihood, LinearActionMap, Precision, Sensor, Task
 from pcaif.config import ConfigError, TaskConfig
 
 
