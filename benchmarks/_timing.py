@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+import torch
+
 from pcaif import rollout
 
 WARMUP_STEPS = 10  #: steps run before timing (allocator, caches)
@@ -13,6 +15,7 @@ def time_rollout(agent, plant, steps: int, compiled: bool) -> tuple[float, float
     """``(ms per perception–action cycle, seconds spent compiling)`` of ``agent`` on ``plant``."""
     compile_s = 0.0
     if compiled:
+        torch._dynamo.reset()  # each agent is a new graph: don't let earlier ones exhaust the recompile limit
         start = time.perf_counter()
         agent.compile_update()
         rollout(agent, plant, 3, progress=False)

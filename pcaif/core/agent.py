@@ -169,7 +169,8 @@ class Agent(ResizableBuffers):
         pure function of ``(beliefs, inputs, action)``. The first steps pay the compilation (seconds);
         afterwards a step costs a fraction of the eager one at small batch sizes. Returns ``self``.
         """
-        self._compiled = torch.compile(self._functional_update, **compile_kwargs)
+        # static shapes: a new batch size recompiles (jvp inside the graph does not trace with symbolic shapes)
+        self._compiled = torch.compile(self._functional_update, **{"dynamic": False, **compile_kwargs})
         return self
 
     def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:
