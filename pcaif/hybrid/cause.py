@@ -3,8 +3,8 @@ r"""Discrete hidden causes ``v ~ Cat(H_v)`` (``eq:pref_v``) shared by one or mor
 from __future__ import annotations
 
 import torch
-from torch import nn
 
+from ..core.buffers import ResizableBuffers
 from ..core.errors import check_tensor
 from ..discrete.model import NORMALISATION_ATOL  # how far Σ_m H_m may be from 1 (float32 A s rounds to ~1e-7 an entry)
 from .reduction import model_comparison
@@ -12,7 +12,7 @@ from .reduction import model_comparison
 __all__ = ["CategoricalCause"]
 
 
-class CategoricalCause(nn.Module):
+class CategoricalCause(ResizableBuffers):
     r"""A categorical cause over ``M`` intentions with prior ``H_v``, compared with evidence every ``window`` steps.
 
     The current probabilities ``v`` (:attr:`probs`, ``(B, M)``) weight the reduced priors of every member
@@ -35,6 +35,8 @@ class CategoricalCause(nn.Module):
         prior: ``H_v`` ``(M,)`` probabilities; ``None`` is uniform. :meth:`reset` returns to it.
         batch_size: ``B``.
     """
+
+    _resizable = ("log_prior", "probs", "last_evidence")
 
     def __init__(self, name: str, count: int, *, window: int, prior: torch.Tensor | None = None, batch_size: int = 1):
         super().__init__()
@@ -120,13 +122,6 @@ class CategoricalCause(nn.Module):
             raise ValueError(
                 f"cause '{self.name}': {field} must be normalised (logsumexp 0 over the M intentions), got {total.tolist()}"
             )
-
-    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
-        # batch-sized buffers are resized to the checkpoint's batch size before they are copied
-        for key in ("log_prior", "probs", "last_evidence"):
-            if prefix + key in state_dict:
-                setattr(self, key, torch.empty_like(state_dict[prefix + key]))
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def extra_repr(self) -> str:
         return f"name={self.name!r}, count={self.count}, window={self.window}"

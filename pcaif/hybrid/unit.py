@@ -3,8 +3,8 @@ r"""The hybrid unit: a unit with intentions whose hidden causes are categorical 
 from __future__ import annotations
 
 import torch
-from torch import nn
 
+from ..core.buffers import ResizableBuffers
 from ..core.errors import DivergenceError
 from ..core.intention import Intentions
 from ..core.unit import Unit
@@ -13,7 +13,7 @@ from .reduction import reduced_log_evidence
 __all__ = ["HybridUnit"]
 
 
-class HybridUnit(nn.Module):
+class HybridUnit(ResizableBuffers):
     r"""Bayesian model reduction over the intentions of one :class:`~pcaif.Unit` (``eq:red_dyn`` – ``eq:log_ev``).
 
     The unit keeps its own :class:`~pcaif.Intentions` dynamics and its cause belief ``μ_v`` ``(B, 1, M)``:
@@ -48,6 +48,8 @@ class HybridUnit(nn.Module):
         ValueError: the unit does not fit, a precision is not positive or its shape does not fit, or a
             reduced posterior precision ``P_x + Π_{x,m} − Π_x`` would not be positive.
     """
+
+    _resizable = ("accumulated",)
 
     def __init__(
         self,
@@ -139,11 +141,6 @@ class HybridUnit(nn.Module):
     def accumulate(self, evidence: torch.Tensor, dt: float) -> None:
         """``l ← l + Δt L`` (the integral of ``eq:log_ev``)."""
         self.accumulated = self.accumulated + dt * evidence.detach()
-
-    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
-        if prefix + "accumulated" in state_dict:
-            self.accumulated = torch.empty_like(state_dict[prefix + "accumulated"])
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def extra_repr(self) -> str:
         return f"unit={self.unit_name!r}, cause={self.cause!r}, count={self.count}"
