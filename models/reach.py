@@ -8,6 +8,7 @@ import math
 import torch
 
 from pcaif import Agent, ArmWorld, Attractor, Precision, SensorMap, Task, Unit, register_task
+from pcaif.rollout import GradientRecorder
 
 from ._common import ArmTaskConfig, first_step_within, proprio_noise, proprio_pathway, save_figure, subplots
 
@@ -57,6 +58,9 @@ class ReachTask(Task):
         )
         return agent, plant
 
+    def callbacks(self):
+        return [GradientRecorder("arm")]
+
     def _error_deg(self, data):
         return torch.rad2deg(data["info/joint_angles"][..., 0] - math.radians(self.cfg.rho_deg)).abs()  # (T, B)
 
@@ -79,9 +83,12 @@ class ReachTask(Task):
         ax[1].plot(deg(mu[:, 1, 0]), label="μ_x'")
         ax[1].plot(deg(torch.diff(mu[:, 0, 0], prepend=mu[:1, 0, 0]) / self.cfg.dt), "--", label="dμ_x/dt")
         ax[1].set_ylabel("deg / time")
-        ax[2].plot(data["term/arm/dynamics"][:, 0], label="E dynamics")
-        ax[2].plot(data["term/arm/lik_proprio"][:, 0], label="E proprio")
-        ax[2].set_ylabel("energy")
+        # the components of the update (fig:example_reaching b, bottom)
+        ax[2].plot(deg(mu[:, 1, 0]), label="μ_x'")
+        ax[2].plot(deg(data["grad/arm/arm/lik_proprio"][:, 0, 0, 0]), label="∂g ᵀ Π_o ε_o (0th order)")
+        ax[2].plot(deg(data["grad/arm/arm/dynamics"][:, 0, 0, 0]), label="∂f ᵀ Π_x ε_x (0th order)")
+        ax[2].plot(deg(data["grad/arm/arm/dynamics"][:, 0, 1, 0]), label="−Π_x ε_x (1st order)")
+        ax[2].set_ylabel("deg / time")
         ax[2].set_xlabel("step")
         for a in ax:
             a.legend(loc="best", fontsize=7)

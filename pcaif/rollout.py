@@ -12,7 +12,7 @@ import torch
 from .core.agent import Agent, StepOutput
 from .plants.base import Observation, Plant
 
-__all__ = ["Callback", "Recorder", "RolloutResult", "rollout", "section"]
+__all__ = ["Callback", "GradientRecorder", "Recorder", "RolloutResult", "rollout", "section"]
 
 log = logging.getLogger(__name__)
 #: runs longer than this show a tqdm progress bar unless ``progress`` says otherwise
@@ -68,6 +68,35 @@ def section(data: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tenso
     """``{"info/hand": …}`` → ``{"hand": …}`` for one prefix of the :class:`Recorder` data."""
     head = prefix.rstrip("/") + "/"
     return {k[len(head) :]: v for k, v in data.items() if k.startswith(head)}
+
+
+class GradientRecorder(Callback):
+    """Keeps, each step, what every energy term contributes to the update of one unit's beliefs.
+
+    After step ``t`` it evaluates ``−∂E/∂μ̃`` of each term at the current beliefs and the next observations
+    (:meth:`Agent.gradient_components`; the sensors are read without being advanced), i.e. the forces
+    of the next update. :attr:`data` maps ``grad/<unit>/<term>`` to ``(T, B, K, *S)`` (states) and
+    ``grad_v/<unit>/<term>`` to the causes' share. One autograd call per term and step: for plots.
+    """
+
+    def __init__(self, unit: str):
+        self.unit = unit
+        self._rows: dict[str, list[torch.Tensor]] = {}
+        self.data: dict[str, torch.Tensor] = {}
+
+    def on_start(self, agent, plant, obs):
+        self._rows.clear()
+
+    def on_step(self, t, out, obs, info, agent):
+        inputs, _ = agent.sensors.read(obs)
+        for term, grads in agent.gradient_components(inputs).items():
+            g_x, g_v = grads[self.unit]
+            self._rows.setdefault(f"grad/{self.unit}/{term}", []).append(-g_x.detach().cpu())
+            if g_v is not None:
+                self._rows.setdefault(f"grad_v/{self.unit}/{term}", []).append(-g_v.detach().cpu())
+
+    def on_end(self):
+        self.data = {k: torch.stack(v) for k, v in self._rows.items()}
 
 
 @dataclass

@@ -93,7 +93,10 @@ def _rollout_job(job, out_dir: Path, gif: bool, progress: bool | None) -> tuple[
         agent.compile_update()
     recorder = Recorder()
     board = TensorBoardLogger(out_dir / "tb", every=cfg.log_every, step_metrics=job.step_metrics)
-    result = rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder, board], progress=progress)
+    extra = job.callbacks()
+    result = rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder, board, *extra], progress=progress)
+    for callback in extra:
+        recorder.data.update(callback.data)
     metrics: dict[str, Any] = {
         "steps": cfg.steps,
         "ms_per_step": result.ms_per_step,

@@ -41,6 +41,10 @@ class Task:
         """Training tasks (``trains = True``): run, write under ``out_dir`` (``tb/``, checkpoints), return metrics."""
         raise NotImplementedError
 
+    def callbacks(self) -> list:
+        """Extra rollout callbacks whose ``data`` the runner adds to the recorder's (e.g. a GradientRecorder)."""
+        return []
+
     def step_metrics(self, t: int, out: StepOutput, obs: Observation, info: Observation) -> dict[str, torch.Tensor]:
         """Per-step figures for TensorBoard, each ``(B,)`` or scalar."""
         return {}

@@ -139,3 +139,19 @@ def test_float64_runs():
     with default_dtype("float64"):
         data = run("reach", steps=5)
     assert data["mu_x/arm"].dtype == torch.float64
+
+
+def test_gradient_components_add_up_to_the_update():
+    """Σ_terms (−∂E/∂μ̃) recorded by GradientRecorder equals (μ̃_new − μ̃)/Δt − Dμ̃ of the next update."""
+    from pcaif import shift
+    from pcaif.rollout import GradientRecorder
+
+    _, agent, plant = build("affordances")
+    grads = GradientRecorder("arm")
+    rollout(agent, plant, 5, seed=0, callbacks=[grads], progress=False)
+    total = sum(v[-1] for k, v in grads.data.items() if k.startswith("grad/arm/"))
+    mu = agent.units["arm"].mu_x.clone()
+    inputs, _ = agent.sensors.read(plant.last_observation)
+    new = agent.update(inputs).beliefs["arm"][0]
+    # float32, and (new − μ)/Δt amplifies the rounding of the update by 1/Δt: 1e-4 rather than FLOAT32
+    assert_close(total, (new - mu) / agent.dt - shift(mu), {"rtol": 1e-4, "atol": 1e-4})
