@@ -20,3 +20,17 @@ FLOAT32 = {"rtol": 1e-5, "atol": 1e-5}
 def assert_close(actual, expected, tol=EXACT, msg: str = "") -> None:
     """``torch.testing.assert_close`` with the named tolerance."""
     torch.testing.assert_close(actual, expected, rtol=tol["rtol"], atol=tol["atol"], msg=msg or None)
+
+
+def run_task(task: str, **overrides):
+    """Build a registered task with ``overrides``, roll it out for its ``steps`` with a Recorder: ``(job, data)``."""
+    from pcaif.rollout import Recorder, rollout
+    from pcaif.runner import resolve_config
+    from pcaif.tasks import get_task
+
+    cfg = resolve_config(task, overrides)
+    job = get_task(task)(cfg)
+    agent, plant = job.build()
+    recorder = Recorder()
+    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder], progress=False)
+    return job, recorder.data

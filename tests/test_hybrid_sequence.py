@@ -16,16 +16,11 @@ from models.sequence import N, SequencePlanner, SequenceTask
 from pcaif.hybrid import CategoricalCause
 from pcaif.rollout import Recorder, rollout
 from pcaif.runner import resolve_config
-from pcaif.tasks import get_task
+from tests.common import run_task
 
 
 def run(**overrides):
-    cfg = resolve_config("sequence", overrides)
-    job = get_task("sequence")(cfg)
-    agent, plant = job.build()
-    rec = Recorder()
-    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[rec], progress=False)
-    return job, rec.data
+    return run_task("sequence", **overrides)
 
 
 def planner_for(order: list[int], contact: list[int]) -> tuple[SequencePlanner, CategoricalCause]:

@@ -9,18 +9,13 @@ from __future__ import annotations
 import pytest
 import torch
 
-from pcaif.rollout import Recorder, rollout
 from pcaif.runner import resolve_config
 from pcaif.tasks import get_task
+from tests.common import run_task
 
 
 def run(**overrides):
-    cfg = resolve_config("dynamic_inference", overrides)
-    job = get_task("dynamic_inference")(cfg)
-    agent, plant = job.build()
-    rec = Recorder()
-    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[rec], progress=False)
-    return job, rec.data
+    return run_task("dynamic_inference", **overrides)
 
 
 def test_accuracy_of_a_seeded_run_meets_the_target():

@@ -13,18 +13,14 @@ from __future__ import annotations
 import pytest
 
 from pcaif.config import config_dir
-from pcaif.rollout import Recorder, rollout
 from pcaif.runner import resolve_config
 from pcaif.tasks import get_task, list_tasks
+from tests.common import run_task
 
 
 def run_metrics(task: str, **overrides):
-    cfg = resolve_config(task, overrides)
-    job = get_task(task)(cfg)
-    agent, plant = job.build()
-    rec = Recorder()
-    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[rec], progress=False)
-    return job.metrics(rec.data)
+    job, data = run_task(task, **overrides)
+    return job.metrics(data)
 
 
 def test_reach_matches_the_reference():
