@@ -38,9 +38,13 @@ class IEArmConfig(ArmTaskConfig):
     repulsion acts: a small value lets the chain follow the hand;
     pi_dynamics_orientation: ``Πₓ`` of every link's orientation (no motion unless attracted): it damps
     the otherwise free orientation entries of the extrinsic frames;
-    attractor_gain, repulsion_gain, repulsion_margin:
-    the attractors (the margin is added to an obstacle's radius).
+    attractor_gain, attractor_max_speed, repulsion_gain, repulsion_margin:
+    the attractors (a max speed of 0 leaves the pull linear; the margin is added to an obstacle's radius).
     link_orders: 2 links the extrinsic velocities to the intrinsic ones too (``IELink``); 1 is the paper's.
+    length_unit: plant units per model unit (0: the mean link length). Every extrinsic quantity is
+    divided by it, so that a link's length in model units is about 1 and the IE gradient on an angle
+    (``∝ l ε``) is as strong as the one on a position (``∝ ε``); with the total length as the unit the
+    angles barely feel the extrinsic errors and the reach is slow.
     reach_tolerance: distance that counts as reached (plant units).
 
     """
@@ -51,22 +55,29 @@ class IEArmConfig(ArmTaskConfig):
     links: list[dict] = dataclasses.field(default_factory=list)
     targets: list[dict] = dataclasses.field(default_factory=list)
     obstacles: list[dict] = dataclasses.field(default_factory=list)
-    pi_extrinsic: float = 1.0
-    pi_vision: float = 1.0
-    pi_objects: float = 1.0
+    pi_proprio: float = 0.3
+    pi_proprio_vel: float = 0.15
+    dt_action: float = 1.7
+    pi_extrinsic: float = 0.75
+    pi_vision: float = 0.4
+    pi_objects: float = 4.0
     pi_objects_vel: float = 1.0
-    pi_dynamics: float = 1.0
-    pi_dynamics_free: float = 0.01
-    pi_dynamics_orientation: float = 0.01
-    attractor_gain: float = 1.0
+    pi_dynamics: float = 1.6
+    pi_dynamics_free: float = 0.1
+    pi_dynamics_orientation: float = 0.2
+    attractor_gain: float = 0.35
+    attractor_max_speed: float = 0.0
     repulsion_gain: float = 1.0
     repulsion_margin: float = 20.0
     cause_rate: float = 1.0
     link_orders: int = 2
+    length_unit: float = 0.0
     reach_tolerance: float = 20.0
 
     def validate(self) -> None:
         super().validate()
+        if self.length_unit < 0:
+            raise ConfigError(f"length_unit must be >= 0 (0: the mean link length), got {self.length_unit}")
         self.require_positive(
             "pi_extrinsic",
             "pi_vision",
@@ -89,6 +100,10 @@ class IEArmConfig(ArmTaskConfig):
             if missing:
                 raise ConfigError(f"obstacles[{i}]: missing {sorted(missing)}")
 
+    def unit_length(self) -> float:
+        """Plant units per model unit."""
+        return self.length_unit if self.length_unit > 0 else float(sum(self.body().lengths)) / len(self.body())
+
     def body(self) -> BodySpec:
         if self.links:
             return BodySpec([LinkSpec(**link) for link in self.links])
@@ -97,7 +112,7 @@ class IEArmConfig(ArmTaskConfig):
 
 def extrinsic_dynamics(cfg: IEArmConfig, ie: PlanarIE, target_links: list[int], scale: float) -> SumDynamics:
     """Attraction of the chosen links to the targets, repulsion of every link from each obstacle."""
-    parts = [ExtrinsicAttractor(target_links, cfg.attractor_gain)]
+    parts = [ExtrinsicAttractor(target_links, cfg.attractor_gain, max_speed=cfg.attractor_max_speed or None)]
     for k, obstacle in enumerate(cfg.obstacles):
         radius = (obstacle.get("radius", OBSTACLE_RADIUS) + cfg.repulsion_margin) / scale
         parts.append(Repulsion([len(cfg.targets) + k], radius, cfg.repulsion_gain, ie.parent_index, base=ie.base[:2].tolist()))
@@ -127,7 +142,7 @@ def scene_specs(cfg: IEArmConfig) -> list[ObjectSpec]:
 def build_ie_arm(cfg: IEArmConfig):
     """Agent, plant and the attracted link of each target, for an IE-arm task."""
     body = cfg.body()
-    scale = float(sum(body.lengths))
+    scale = cfg.unit_length()
     ie = PlanarIE(BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]))
     links = len(body)
     names = [t["name"] for t in cfg.targets] + [o["name"] for o in cfg.obstacles]
@@ -136,7 +151,8 @@ def build_ie_arm(cfg: IEArmConfig):
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
     pi_objects = torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1)
     objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
-    starts = torch.tensor([t["start"] for t in cfg.targets] + [o["start"] for o in cfg.obstacles]) / scale
+    # initial cause beliefs: the objects' starts (their mean when every batch element has its own scene)
+    starts = torch.stack([torch.as_tensor(o["start"]).reshape(-1, 2).mean(0) for o in cfg.targets + cfg.obstacles]) / scale
     unit_i, unit_e = ie_units(
         ie,
         torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),  # (1, L)

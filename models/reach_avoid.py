@@ -2,13 +2,10 @@
 
 Attraction and repulsion both act in the extrinsic frame (``pcaif.hierarchy``); see ``models/_ie.py``.
 
-Work in progress: with these settings the hand reaches the ball (< 20) only after ~350 steps without
-the obstacle and not at all with it (the reference: step 223, clearance 73). The extrinsic dynamics
-precision of the links that are not attracted acts as a brake on the chain, and the repulsion, which
-acts on those same links, is weak for the same reason: a gated (state-dependent) precision for the
-repulsion is the next thing to try. For a single link, braking the orientation entries instead
-(``pi_dynamics_orientation`` 1) damps the reach well (within 20 at step 39, final 0.01); for a chain it
-brakes the whole chain.
+Status: without the obstacle the hand is within 20 of the ball from step 149 (final 0.03; reference:
+step 223, final 0.02). With the obstacle it still crosses the square (``min_clearance`` < 0): the repulsion
+moves the extrinsic beliefs, but with a stable ``Π_e`` (dt 0.3) the IE link is too loose for that push to
+reach the angles, so the real arm (which follows the angles) stays ~25 units off the repelled frames.
 """
 
 from __future__ import annotations
@@ -26,12 +23,7 @@ from ._ie import OBSTACLE_RADIUS, IEArmConfig, build_ie_arm, reach_metrics
 @dataclasses.dataclass
 class ReachAvoidConfig(IEArmConfig):
     steps: int = 400
-    pi_proprio_vel: float = 0.05
-    pi_vision: float = 0.05
-    pi_objects: float = 4.0
-    pi_dynamics_free: float = 0.03
-    pi_dynamics_orientation: float = 0.03
-    attractor_gain: float = 0.5
+    length_unit: float = 150.0
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
     targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [280.0, 220.0], "link": -1}])
     obstacles: list[dict] = dataclasses.field(
@@ -42,7 +34,7 @@ class ReachAvoidConfig(IEArmConfig):
 @register_task
 class ReachAvoidTask(Task):
     name = "reach_avoid"
-    summary = "4-DoF IE arm: reach a ball, avoid a square (fig:example_reachavoid) [not tuned yet: misses its targets]"
+    summary = "4-DoF IE arm: reach a ball, avoid a square (fig:example_reachavoid) [avoidance open: crosses the square]"
     config_cls = ReachAvoidConfig
 
     @property
@@ -80,7 +72,7 @@ def draw_ie_scene(cfg, data, t):
     """Real body (segments by parent), believed body, targets and obstacles at step ``t``."""
     parents = torch.tensor(cfg.body().parents) + 1
     joints = data["info/joints"][t, 0]
-    scale = float(sum(cfg.body().lengths))
+    scale = cfg.unit_length()
     belief = torch.cat([torch.zeros(1, 2), data["mu_x/extrinsic"][t, 0, 0, 0, :, :2] * scale])
     arms = [(torch.stack([joints[p], joints[j + 1]]), {"color": "tab:blue", "lw": 2}) for j, p in enumerate(parents.tolist())]
     arms += [

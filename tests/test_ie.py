@@ -157,3 +157,36 @@ def test_parents_by_name_and_leaves():
         ]
     )
     assert body.parents == [-1, 0, 0] and body.leaves() == [1, 2] and body.depth == 2
+
+
+def test_saturating_attractor_caps_the_speed_and_is_linear_near_the_target():
+    """``f = k (v − p) · min(1, s / (k |v − p|))`` for the attracted link, zero elsewhere."""
+    from pcaif.hierarchy import ExtrinsicAttractor
+
+    att = ExtrinsicAttractor([1], gain=2.0, max_speed=0.5)
+    x = torch.zeros(2, 1, 2, 4)  # (B, E, L, 4)
+    v = torch.tensor([[[3.0, 4.0]], [[0.1, 0.0]]]).unsqueeze(1)  # (B, Kv=1, C=1, 2): far, near
+    f = att(x, v)
+    assert_close(f[0, 0, 1, :2], torch.tensor([0.3, 0.4]))  # speed 0.5 along (3, 4)/5
+    assert_close(f[1, 0, 1, :2], torch.tensor([0.2, 0.0]))  # k |v − p| = 0.2 < s: linear
+    assert_close(f[:, 0, 0], torch.zeros(2, 4))
+    assert_close(f[:, 0, 1, 2:], torch.zeros(2, 2))
+    with pytest.raises(ValueError, match="max_speed"):
+        ExtrinsicAttractor([0], max_speed=0.0)
+
+
+def test_repulsion_pushes_out_of_the_disc_and_does_not_move_the_obstacle_belief():
+    """A link end inside the disc is pushed along ``(p − o)/|p − o|`` by ``k (1 − |p − o|/r)``; the
+    obstacle is given, so the repulsion's energy has no gradient on its cause."""
+    from pcaif.hierarchy import Repulsion
+
+    rep = Repulsion([0], radius=1.0, gain=2.0, parent_index=torch.tensor([0]))
+    x = torch.zeros(1, 1, 1, 4)
+    x[0, 0, 0, :2] = torch.tensor([2.0, 0.0])  # one link from the base (0, 0) to (2, 0)
+    x.requires_grad_(True)
+    v = torch.tensor([[[[2.5, 0.0]]]], requires_grad=True)  # (B, Kv, C, 2): the obstacle at (2.5, 0)
+    f = rep(x, v)
+    # end: |p − o| = 0.5 → 2 · 0.5 along −x; mid-point (1, 0) is outside the disc
+    assert_close(f[0, 0, 0, :2], torch.tensor([-1.0, 0.0]).to(f))
+    grad_x, grad_v = torch.autograd.grad(f.square().sum(), (x, v), allow_unused=True)
+    assert grad_v is None and torch.count_nonzero(grad_x) > 0

@@ -70,3 +70,25 @@ def test_sensor_embeds_finite_differences():
     assert_close(outs[-1][0, :, 0], torch.tensor([9.0, 10.0, 8.0], dtype=torch.float64), EXACT)
     assert_close(outs[0][0, :, 0], torch.tensor([0.0, 0.0, 0.0], dtype=torch.float64), EXACT)
     assert_close(outs[1][0, :, 0], torch.tensor([1.0, 2.0, 0.0], dtype=torch.float64), EXACT)
+
+
+def test_objects_can_differ_per_batch_element():
+    """One start, velocity and bounce box per batch element: B scenes in one plant."""
+    starts = [[10.0, 0.0], [0.0, 20.0], [-5.0, -5.0]]
+    velocity = [[1.0, 0.0], [0.0, -2.0], [0.5, 0.5]]
+    bounds = [[-100.0, -100.0, 10.5, 100.0], [-100.0, 19.0, 100.0, 100.0], [-100.0, -100.0, 100.0, 100.0]]
+    world = ArmWorld([1.0], [0.0], objects=[ObjectSpec("t", motion="linear", start=starts, velocity=velocity, bounds=bounds)], batch_size=3)
+    world.reset(0)
+    assert_close(world.observe()[1]["t"], torch.tensor(starts))
+    # element 0 crosses x = 10.5 and is reflected to 10; element 1 crosses y = 19 and is reflected to 20
+    assert_close(world.step(None)[1]["t"], torch.tensor([[10.0, 0.0], [0.0, 20.0], [-4.5, -4.5]]), FLOAT32)
+    assert_close(world.step(None)[1]["t"], torch.tensor([[9.0, 0.0], [0.0, 22.0], [-4.0, -4.0]]), FLOAT32)
+
+
+def test_per_batch_objects_of_the_wrong_size_are_named():
+    import pytest
+
+    with pytest.raises(ValueError, match="object 't': start must be"):
+        ArmWorld([1.0], [0.0], objects=[ObjectSpec("t", start=[[0.0, 0.0]] * 2)], batch_size=3)
+    with pytest.raises(ValueError, match="object 't': bounds"):
+        ObjectSpec("t", bounds=[[0.0, 0.0, -1.0, 1.0]])

@@ -5,7 +5,10 @@ Targets (reference code figures from DESIGN.md §5 in brackets):
 * reach: within 1° by step 57 and a final error ≤ 0.002° [57 steps, 0.002°];
 * track: mean lag over the second half < 3° [9.3°];
 * affordances: ball touched (< 40) within 100 steps [~93] and the hand within 20 of the square over
-  the last 50 steps [~51].
+  the last 50 steps [~51];
+* random_reach (static): ≥ 98 % of 10 random targets within 7.5 [95–100 %];
+* reach_avoid without its obstacle: within 20 before step 223, final error < 0.1 [223, 0.02]. With the
+  obstacle the arm still crosses it: that target is open (README, "Not done yet") and not tested here.
 """
 
 from __future__ import annotations
@@ -45,6 +48,37 @@ def test_affordances_touches_then_tracks(seed):
     m = run_metrics("affordances", seed=seed, batch_size=4, start_jitter=20.0)
     assert 0 <= m["ball_touched_step"] <= 100 and m["ball_touched_fraction"] == 1.0
     assert m["mean_hand_square_dist_last50"] < 20.0
+
+
+def test_random_reach_static_reaches_almost_every_target():
+    metrics = run_metrics("random_reach", batch_size=10)
+    assert metrics["success_rate"] >= 0.98, metrics
+
+
+def test_reach_avoid_reaches_the_ball_sooner_than_the_reference_without_the_obstacle():
+    metrics = run_metrics("reach_avoid", obstacles=[])
+    assert 0 <= metrics["steps_to_reach"] < 223 and metrics["final_error"] < 0.1, metrics
+
+
+def test_random_scenes_geometry():
+    """Targets are reachable hand positions; an ``avoid`` obstacle sits on the hand–target segment;
+    a ``moving`` target bounces in a box around its start."""
+    import torch
+
+    from models.random_reach import random_scenes
+
+    cfg = resolve_config("random_reach", {"mode": "avoid", "batch_size": 6, "obstacle_fraction": 0.25})
+    (target,), (obstacle,) = random_scenes(cfg)
+    goal, centre = torch.tensor(target["start"]), torch.tensor(obstacle["start"])
+    assert goal.shape == (6, 2) and bool((goal.norm(dim=-1) <= sum(cfg.lengths) + 1e-9).all())
+    hand0 = torch.tensor([0.0, sum(cfg.lengths)])  # init_deg [90, 0, 0, 0]: the arm points up
+    torch.testing.assert_close(centre, hand0 + 0.25 * (goal - hand0))
+    cfg = resolve_config("random_reach", {"mode": "moving", "batch_size": 4})
+    (target,), _ = random_scenes(cfg)
+    box, start = torch.tensor(target["bounds"]), torch.tensor(target["start"])
+    torch.testing.assert_close(box, torch.cat([start - cfg.target_box, start + cfg.target_box], -1))
+    speed = torch.tensor(target["velocity"]).norm(dim=-1)
+    torch.testing.assert_close(speed, torch.full((4,), cfg.target_speed, dtype=speed.dtype))
 
 
 def test_every_task_has_a_config_and_smoke_runs():

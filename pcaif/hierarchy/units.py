@@ -80,21 +80,31 @@ class ExtrinsicAttractor(nn.Module):
     of entity ``entity``. With two cause orders the target's velocity is added (as in
     :class:`~pcaif.Attractor`), so moving targets are followed without lag.
 
+    With ``max_speed`` the pull saturates, ``k (v − p) · min(1, s / (k |v − p|))``: far from the target
+    the link's belief moves at speed ``s`` (so the rest of the hierarchy keeps up with it and the IE
+    errors stay small), near it the pull is the linear one, with a high gain ``k`` for a fast final approach.
+
     Args:
         links: link index for each attracting cause (``-1`` entries are skipped: obstacles).
         gain: ``k``; entity: which entity's links are pulled.
+        max_speed: ``s`` (model units per unit time), ``None`` for the linear pull.
     """
 
-    def __init__(self, links: Sequence[int], gain: float = 1.0, entity: int = 0):
+    def __init__(self, links: Sequence[int], gain: float = 1.0, entity: int = 0, max_speed: float | None = None):
         super().__init__()
+        if max_speed is not None and max_speed <= 0:
+            raise ValueError(f"extrinsic attractor: max_speed must be > 0 (or None), got {max_speed}")
         self.register_buffer("causes", torch.tensor([c for c, j in enumerate(links) if j >= 0]))
         self.register_buffer("links", torch.tensor([j for j in links if j >= 0]))
-        self.gain, self.entity = gain, entity
+        self.gain, self.entity, self.max_speed = gain, entity, max_speed
 
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         target = v[:, 0].index_select(1, self.causes)  # (B, C', 2)
         pos = x[:, self.entity].index_select(1, self.links)[..., :2]  # (B, C', 2)
         pull = self.gain * (target - pos)
+        if self.max_speed is not None:
+            speed = pull.norm(dim=-1, keepdim=True)
+            pull = pull * (self.max_speed / speed.clamp_min(self.max_speed))
         if v.shape[1] > 1:
             pull = pull + v[:, 1].index_select(1, self.causes)
         out = torch.zeros_like(x)
@@ -137,7 +147,7 @@ class Repulsion(nn.Module):
         return (self.gain * weight * diff / dist).sum(2)  # (B, P, 2)
 
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        obstacles = v[:, 0].index_select(1, self.obstacles)  # (B, O, 2)
+        obstacles = v[:, 0].index_select(1, self.obstacles).detach()  # (B, O, 2)
         ends = x[:, self.entity, :, :2]  # (B, L, 2)
         base = self.base.to(ends).expand_as(ends[:, :1])
         starts = torch.cat([base, ends], dim=1).index_select(1, self.parent_index)

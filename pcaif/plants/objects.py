@@ -19,11 +19,14 @@ class ObjectSpec:
     Attributes:
         name: key of its observations (``name`` position, ``name + "_angle"`` phase of a rotating object).
         shape: ``"ball"`` or ``"square"`` (drawing only).
-        motion: ``"static"``, ``"linear"`` (``velocity`` per step, reflected at ``bounds``) or
+        motion: ``"static"``, ``"linear"`` (``velocity`` per step, reflected at ``bounds``; like
+            ``start``, one velocity or one per batch element) or
             ``"rotating"`` (about ``center`` at ``radius``, from ``phase_deg`` by ``angular_speed_deg`` a step).
-        start: initial position (static and linear).
+        start: initial position (static and linear): ``[x, y]``, or one ``[x, y]`` per batch element
+            (``B`` different scenes in one call).
         start_jitter: std of a Gaussian perturbation of ``start`` drawn from the plant's generator.
-        bounds: ``[xmin, ymin, xmax, ymax]`` box that a linear object bounces in, or ``None``.
+        bounds: ``[xmin, ymin, xmax, ymax]`` box that a linear object bounces in (or one box per batch
+            element), or ``None``.
         size: radius (ball) or half side (square), for drawing and clearance.
     """
 
@@ -43,10 +46,10 @@ class ObjectSpec:
     def __post_init__(self):
         if self.motion not in MOTIONS:
             raise ValueError(f"object '{self.name}': motion must be one of {MOTIONS}, got '{self.motion}'")
-        if self.bounds is not None and (
-            len(self.bounds) != 4 or self.bounds[0] >= self.bounds[2] or self.bounds[1] >= self.bounds[3]
-        ):
-            raise ValueError(f"object '{self.name}': bounds must be [xmin, ymin, xmax, ymax], got {self.bounds}")
+        if self.bounds is not None:
+            box = torch.as_tensor(self.bounds, dtype=torch.float64).reshape(-1, 4) if len(self.bounds) else torch.zeros(0, 4)
+            if box.shape[0] == 0 or torch.as_tensor(self.bounds).shape[-1] != 4 or (box[:, :2] >= box[:, 2:]).any():
+                raise ValueError(f"object '{self.name}': bounds must be [xmin, ymin, xmax, ymax] (or one per batch element), got {self.bounds}")
 
 
 class MovingObjects:
@@ -56,8 +59,8 @@ class MovingObjects:
         self.specs = specs
         self.batch_size = batch_size
         opts = {"dtype": dtype or torch.get_default_dtype(), "device": device}
-        self.start = torch.tensor([s.start for s in specs], **opts).reshape(-1, 2)
-        self.velocity = torch.tensor([s.velocity for s in specs], **opts).reshape(-1, 2)
+        self.start = self._per_batch([s.start for s in specs], "start", opts)
+        self.velocity = self._per_batch([s.velocity for s in specs], "velocity", opts)
         self.jitter = torch.tensor([s.start_jitter for s in specs], **opts)
         self.center = torch.tensor([s.center for s in specs], **opts).reshape(-1, 2)
         self.radius = torch.tensor([s.radius for s in specs], **opts)
@@ -67,14 +70,27 @@ class MovingObjects:
         self.moving = torch.tensor([s.motion == "linear" for s in specs], dtype=torch.bool, device=device)
         inf = float("inf")
         box = [s.bounds or [-inf, -inf, inf, inf] for s in specs]
-        self.lo = torch.tensor([b[:2] for b in box], **opts).reshape(-1, 2)
-        self.hi = torch.tensor([b[2:] for b in box], **opts).reshape(-1, 2)
+        self.lo = self._per_batch([torch.as_tensor(b)[..., :2] for b in box], "bounds", opts)
+        self.hi = self._per_batch([torch.as_tensor(b)[..., 2:] for b in box], "bounds", opts)
+
+    def _per_batch(self, values: list, field: str, opts: dict) -> torch.Tensor:
+        """``(B, N, 2)`` from one ``[x, y]`` or one per batch element for each object."""
+        out = []
+        for spec, value in zip(self.specs, values, strict=True):
+            t = torch.as_tensor(value, **opts)
+            if t.shape not in ((2,), (self.batch_size, 2)):
+                raise ValueError(
+                    f"object '{spec.name}': {field} must be [x, y] or one [x, y] per batch element "
+                    f"({self.batch_size}), got shape {tuple(t.shape)}"
+                )
+            out.append(t.expand(self.batch_size, 2))
+        return torch.stack(out, dim=1) if out else torch.zeros(self.batch_size, 0, 2, **opts)
 
     def reset(self, generator: torch.Generator) -> None:
         n = len(self.specs)
         noise = torch.randn((self.batch_size, n, 2), generator=generator, dtype=self.start.dtype, device=self.start.device)
         self.position = self.start + self.jitter[:, None] * noise
-        self.vel = self.velocity.expand(self.batch_size, n, 2).clone()
+        self.vel = self.velocity.clone()
         self.phase = self.phase0.expand(self.batch_size, n).clone()
         self._place_rotating()
 

@@ -1,0 +1,7 @@
+# 4-DoF IE arm (100/140/180/80), 20 random reachable targets, one per batch element (DESIGN.md §5)
+mode: static          # static | moving | avoid
+batch_size: 20
+steps: 600
+lengths: [100.0, 140.0, 180.0, 80.0]
+init_deg: [90.0, 0.0, 0.0, 0.0]
+success_tolerance: 7.5

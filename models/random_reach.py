@@ -1,0 +1,157 @@
+"""``random_reach``: a 4-DoF IE arm reaches random targets drawn inside its joint limits (DESIGN.md §5).
+
+Every batch element is one trial with its own target (``batch_size`` trials in one call): the target
+is the hand position of a random posture inside ``target_limits_deg``, so it is reachable. Three modes:
+
+* ``static``: the target stays where it is;
+* ``moving``: it moves in a straight line at ``target_speed`` (a random direction), bouncing in a box
+  of half-side ``target_box`` around its start;
+* ``avoid``: a static obstacle sits on the straight line from the hand to the target, at
+  ``obstacle_fraction`` of the way.
+
+``success_rate``: the fraction of trials whose hand ends within ``success_tolerance`` of the target
+(and, with an obstacle, never touched it); ``mean_steps_to_reach``: over the successful trials, the first
+step from which the hand stays within the tolerance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+
+from pcaif import Task, register_task
+from pcaif.config import ConfigError
+from pcaif.kinematics import tree_forward_kinematics
+
+from ._common import first_step_within, save_figure, subplots
+from ._ie import IEArmConfig, build_ie_arm, segment_clearance
+from .reach_avoid import draw_ie_scene
+
+MODES = ("static", "moving", "avoid")
+
+
+@dataclasses.dataclass
+class RandomReachConfig(IEArmConfig):
+    """Attributes:
+    mode: ``static``, ``moving`` or ``avoid``.
+    target_limits_deg: ``(L, 2)`` ranges of the random postures whose hand positions are the targets.
+    target_speed: speed of a moving target (plant units per step); target_box: half-side of its box.
+    obstacle_fraction: where the obstacle sits on the hand–target line (``avoid``); obstacle_radius: its size.
+    success_tolerance: hand–target distance that counts as a success.
+    """
+
+    steps: int = 600
+    length_unit: float = 150.0
+    batch_size: int = 20
+    init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
+    mode: str = "static"
+    target_limits_deg: list[list[float]] = dataclasses.field(
+        default_factory=lambda: [[0.0, 180.0], [-10.0, 120.0], [-10.0, 120.0], [-60.0, 60.0]]
+    )
+    target_speed: float = 1.0
+    target_box: float = 60.0
+    obstacle_fraction: float = 0.5
+    obstacle_radius: float = 20.0
+    success_tolerance: float = 7.5
+
+    def validate(self) -> None:
+        if self.mode not in MODES:
+            raise ConfigError(f"mode must be one of {MODES}, got '{self.mode}'")
+        self.require_length(len(self.body()), "target_limits_deg")
+        for j, (lo, hi) in enumerate(self.target_limits_deg):
+            if not lo < hi:
+                raise ConfigError(f"target_limits_deg[{j}]: need min < max, got [{lo}, {hi}]")
+        self.require_positive("target_box", "success_tolerance", "obstacle_radius")
+        if not 0.0 < self.obstacle_fraction < 1.0:
+            raise ConfigError(f"obstacle_fraction must be in (0, 1), got {self.obstacle_fraction}")
+        super().validate()
+
+
+def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
+    """Targets (and obstacles) of every trial, drawn from a generator seeded by ``cfg.seed``."""
+    gen = torch.Generator().manual_seed(cfg.seed)
+    body = cfg.body()
+    lim = torch.tensor(cfg.target_limits_deg, dtype=torch.float64)
+    u = torch.rand((cfg.batch_size, len(body)), generator=gen, dtype=torch.float64)
+    postures = torch.deg2rad(lim[:, 0] + u * (lim[:, 1] - lim[:, 0]))
+    lengths, ancestors = torch.tensor(body.lengths, dtype=torch.float64), body.ancestors.double()
+    goal = tree_forward_kinematics(postures, lengths, ancestors)[1][:, -1]  # (B, 2)
+    target = {"name": "target", "start": goal.tolist(), "link": -1}
+    if cfg.mode == "moving":
+        heading = 2 * math.pi * torch.rand(cfg.batch_size, generator=gen, dtype=torch.float64)
+        velocity = cfg.target_speed * torch.stack([heading.cos(), heading.sin()], -1)
+        target["velocity"] = velocity.tolist()
+        target["bounds"] = torch.cat([goal - cfg.target_box, goal + cfg.target_box], -1).tolist()
+    obstacles = []
+    if cfg.mode == "avoid":
+        start = tree_forward_kinematics(torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)), lengths, ancestors)[1][-1]
+        centre = start + cfg.obstacle_fraction * (goal - start)
+        obstacles.append({"name": "obstacle", "start": centre.tolist(), "radius": cfg.obstacle_radius})
+    return [target], obstacles
+
+
+@register_task
+class RandomReachTask(Task):
+    name = "random_reach"
+    summary = "4-DoF IE arm: random reachable targets, one per batch element; --set mode=static|moving|avoid [moving, avoid open]"
+    config_cls = RandomReachConfig
+
+    @property
+    def extent(self) -> float:
+        return 1.05 * sum(self.cfg.body().lengths)
+
+    def build(self):
+        targets, obstacles = random_scenes(self.cfg)
+        self.scene_cfg = dataclasses.replace(self.cfg, targets=targets, obstacles=obstacles)
+        agent, plant, self.target_links = build_ie_arm(self.scene_cfg)
+        return agent, plant
+
+    def step_metrics(self, t, out, obs, info):
+        return {"hand_target_dist": (info["ends"][:, -1] - info["target"]).norm(dim=-1)}
+
+    def metrics(self, data):
+        cfg = self.scene_cfg
+        ends, target = data["info/ends"], data["info/target"]
+        dist = (ends[:, :, -1] - target).norm(dim=-1)  # (T, B)
+        ok = dist[-1] < cfg.success_tolerance
+        out = {"mode": cfg.mode, "trials": cfg.batch_size}
+        if cfg.obstacles:
+            clearance = per_trial_clearance(cfg, data)
+            out["collisions"] = int((clearance <= 0).sum())
+            out["min_clearance"] = float(clearance.min())
+            ok = ok & (clearance > 0)
+        first = first_step_within(dist, cfg.success_tolerance)
+        out["success_rate"] = float(ok.float().mean())
+        out["mean_steps_to_reach"] = float(first[ok].float().mean()) if ok.any() else -1.0
+        out["final_error_median"] = float(dist[-1].median())
+        return out
+
+    def plot(self, data, out_dir):
+        dist = (data["info/ends"][:, :, -1] - data["info/target"]).norm(dim=-1)
+        fig, ax = subplots(1, figsize=(7, 3.5))
+        ax.plot(dist, lw=0.7)
+        ax.axhline(self.cfg.success_tolerance, color="k", lw=0.6, ls=":")
+        ax.set_yscale("log")
+        ax.set_xlabel("step")
+        ax.set_ylabel("|hand − target| (every trial)")
+        return [save_figure(fig, out_dir, "random_reach.png")]
+
+    def scene(self, data, t):
+        return draw_ie_scene(self.scene_cfg, data, t)
+
+
+def per_trial_clearance(cfg: IEArmConfig, data: dict) -> torch.Tensor:
+    """``(B,)`` smallest distance over the run between the arm's segments and the obstacle's edge."""
+    parents = torch.tensor(cfg.body().parents) + 1
+    joints, ends = data["info/joints"], data["info/ends"]
+    starts = joints.index_select(2, parents)
+    out = []
+    for o in cfg.obstacles:
+        edge = segment_clearance(starts, ends, data[f"info/{o['name']}"]) - o["radius"]  # (T, B, L)
+        out.append(edge.min(-1).values.min(0).values)
+    return torch.stack(out).min(0).values
+
+
+__all__ = ["RandomReachConfig", "RandomReachTask", "random_scenes"]
