@@ -86,7 +86,9 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
         target["bounds"] = torch.cat([goal - cfg.target_box, goal + cfg.target_box], -1).tolist()
     obstacles = []
     if cfg.mode == "avoid":
-        start = tree_forward_kinematics(torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)), lengths, ancestors)[1][-1]
+        start = tree_forward_kinematics(torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)), lengths, ancestors)[1][
+            -1
+        ]
         centre = start + cfg.obstacle_fraction * (goal - start)
         obstacles.append({"name": "obstacle", "start": centre.tolist(), "radius": cfg.obstacle_radius})
     return [target], obstacles

@@ -77,7 +77,9 @@ def test_objects_can_differ_per_batch_element():
     starts = [[10.0, 0.0], [0.0, 20.0], [-5.0, -5.0]]
     velocity = [[1.0, 0.0], [0.0, -2.0], [0.5, 0.5]]
     bounds = [[-100.0, -100.0, 10.5, 100.0], [-100.0, 19.0, 100.0, 100.0], [-100.0, -100.0, 100.0, 100.0]]
-    world = ArmWorld([1.0], [0.0], objects=[ObjectSpec("t", motion="linear", start=starts, velocity=velocity, bounds=bounds)], batch_size=3)
+    world = ArmWorld(
+        [1.0], [0.0], objects=[ObjectSpec("t", motion="linear", start=starts, velocity=velocity, bounds=bounds)], batch_size=3
+    )
     world.reset(0)
     assert_close(world.observe()[1]["t"], torch.tensor(starts))
     # element 0 crosses x = 10.5 and is reflected to 10; element 1 crosses y = 19 and is reflected to 20

@@ -49,7 +49,9 @@ class ObjectSpec:
         if self.bounds is not None:
             box = torch.as_tensor(self.bounds, dtype=torch.float64).reshape(-1, 4) if len(self.bounds) else torch.zeros(0, 4)
             if box.shape[0] == 0 or torch.as_tensor(self.bounds).shape[-1] != 4 or (box[:, :2] >= box[:, 2:]).any():
-                raise ValueError(f"object '{self.name}': bounds must be [xmin, ymin, xmax, ymax] (or one per batch element), got {self.bounds}")
+                raise ValueError(
+                    f"object '{self.name}': bounds must be [xmin, ymin, xmax, ymax] (or one per batch element), got {self.bounds}"
+                )
 
 
 class MovingObjects:
