@@ -18,9 +18,7 @@ import random
 
 import torch
 
-from pcaif.rollout import Recorder, rollout
-from pcaif.runner import resolve_config
-from pcaif.tasks import get_task
+from pcaif.runner import record_task
 
 SPACE = {
     "length_unit": (60, 250),
@@ -37,12 +35,8 @@ SPACE = {
 
 
 def trial(settings: dict) -> dict:
-    cfg = resolve_config("random_reach", settings)
-    job = get_task("random_reach")(cfg)
-    agent, plant = job.build()
-    recorder = Recorder()
-    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder], progress=False)
-    return job.metrics(recorder.data)
+    job, data = record_task("random_reach", settings)
+    return job.metrics(data)
 
 
 def main() -> None:

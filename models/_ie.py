@@ -19,7 +19,7 @@ from pcaif.hierarchy import ExtrinsicAttractor, PlanarIE, Repulsion, SumDynamics
 from pcaif.kinematics import BodySpec, LinkSpec, chain
 from pcaif.rollout import section
 
-from ._common import ArmTaskConfig, first_step_within, proprio_noise, proprio_pathway
+from ._common import ArmTaskConfig, Task, first_step_within, proprio_noise, proprio_pathway
 
 OBSTACLE_RADIUS = 30.0  #: an obstacle's radius (plant units) when its spec gives none
 
@@ -209,12 +209,53 @@ def reach_metrics(cfg: IEArmConfig, data: dict, target_links: list[int]) -> dict
         out["steps_to_reach"] = int(first.max()) if (first >= 0).all() else -1
         out["reached_fraction"] = float((first >= 0).float().mean())
     if cfg.obstacles:
-        parents = torch.tensor(cfg.body().parents) + 1
-        joints = info["joints"]  # (T, B, L + 1, 2)
-        starts = joints.index_select(2, parents)
-        clear = []
-        for o in cfg.obstacles:
-            edge = segment_clearance(starts, ends, info[o["name"]]) - o.get("radius", OBSTACLE_RADIUS)
-            clear.append(edge.min(-1).values)
-        out["min_clearance"] = float(torch.stack(clear).min())
+        out["min_clearance"] = float(obstacle_clearance(cfg, data).min())
     return out
+
+
+def obstacle_clearance(cfg: IEArmConfig, data: dict) -> torch.Tensor:
+    """``(B,)`` smallest distance over the run between the real body's segments and any obstacle's edge."""
+    parents = torch.tensor(cfg.body().parents) + 1
+    ends, joints = data["info/ends"], data["info/joints"]  # (T, B, L, 2), (T, B, L + 1, 2)
+    starts = joints.index_select(2, parents)
+    clear = []
+    for o in cfg.obstacles:
+        edge = segment_clearance(starts, ends, data[f"info/{o['name']}"]) - o.get("radius", OBSTACLE_RADIUS)  # (T, B, L)
+        clear.append(edge.min(-1).values.min(0).values)
+    return torch.stack(clear).min(0).values
+
+
+def draw_ie_scene(cfg: IEArmConfig, data: dict, t: int) -> dict:
+    """Real body (segments by parent), believed body, targets and obstacles at step ``t``."""
+    parents = torch.tensor(cfg.body().parents) + 1
+    joints = data["info/joints"][t, 0]
+    belief = torch.cat([torch.zeros(1, 2), data["mu_x/extrinsic"][t, 0, 0, 0, :, :2] * cfg.unit_length()])
+    arms = [(torch.stack([joints[p], joints[j + 1]]), {"color": "tab:blue", "lw": 2}) for j, p in enumerate(parents.tolist())]
+    arms += [
+        (torch.stack([belief[p], belief[j + 1]]), {"color": "tab:cyan", "linestyle": "--", "lw": 0.8})
+        for j, p in enumerate(parents.tolist())
+    ]
+    objects = [(data[f"info/{o['name']}"][t, 0], "ball", 10.0, "tab:red") for o in cfg.targets]
+    objects += [(data[f"info/{o['name']}"][t, 0], "square", o.get("radius", OBSTACLE_RADIUS), "tab:green") for o in cfg.obstacles]
+    return {"arms": arms, "objects": objects, "text": f"t={t}"}
+
+
+class IEArmTask(Task):
+    """A task with an IE-arm agent: builds it from :meth:`arm_config` (the task's config by default),
+    draws its scene, and sizes the drawing to the body's reach."""
+
+    def arm_config(self) -> IEArmConfig:
+        """The config the agent and plant are built from (a task may add its scene to ``self.cfg``)."""
+        return self.cfg
+
+    @property
+    def extent(self) -> float:
+        return 1.05 * sum(self.cfg.body().lengths)
+
+    def build(self):
+        self.arm_cfg = self.arm_config()
+        agent, plant, self.target_links = build_ie_arm(self.arm_cfg)
+        return agent, plant
+
+    def scene(self, data, t):
+        return draw_ie_scene(self.arm_cfg, data, t)

@@ -21,13 +21,12 @@ import math
 
 import torch
 
-from pcaif import Task, register_task
+from pcaif import register_task
 from pcaif.config import ConfigError
 from pcaif.kinematics import tree_forward_kinematics
 
 from ._common import first_step_within, save_figure, subplots
-from ._ie import IEArmConfig, build_ie_arm, segment_clearance
-from .reach_avoid import draw_ie_scene
+from ._ie import IEArmConfig, IEArmTask, obstacle_clearance
 
 MODES = ("static", "moving", "avoid")
 
@@ -95,32 +94,26 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
 
 
 @register_task
-class RandomReachTask(Task):
+class RandomReachTask(IEArmTask):
     name = "random_reach"
     summary = "4-DoF IE arm: random reachable targets, one per batch element; --set mode=static|moving|avoid [moving, avoid open]"
     config_cls = RandomReachConfig
 
-    @property
-    def extent(self) -> float:
-        return 1.05 * sum(self.cfg.body().lengths)
-
-    def build(self):
+    def arm_config(self) -> RandomReachConfig:
         targets, obstacles = random_scenes(self.cfg)
-        self.scene_cfg = dataclasses.replace(self.cfg, targets=targets, obstacles=obstacles)
-        agent, plant, self.target_links = build_ie_arm(self.scene_cfg)
-        return agent, plant
+        return dataclasses.replace(self.cfg, targets=targets, obstacles=obstacles)
 
     def step_metrics(self, t, out, obs, info):
         return {"hand_target_dist": (info["ends"][:, -1] - info["target"]).norm(dim=-1)}
 
     def metrics(self, data):
-        cfg = self.scene_cfg
+        cfg = self.arm_cfg
         ends, target = data["info/ends"], data["info/target"]
         dist = (ends[:, :, -1] - target).norm(dim=-1)  # (T, B)
         ok = dist[-1] < cfg.success_tolerance
         out = {"mode": cfg.mode, "trials": cfg.batch_size}
         if cfg.obstacles:
-            clearance = per_trial_clearance(cfg, data)
+            clearance = obstacle_clearance(cfg, data)
             out["collisions"] = int((clearance <= 0).sum())
             out["min_clearance"] = float(clearance.min())
             ok = ok & (clearance > 0)
@@ -139,21 +132,6 @@ class RandomReachTask(Task):
         ax.set_xlabel("step")
         ax.set_ylabel("|hand − target| (every trial)")
         return [save_figure(fig, out_dir, "random_reach.png")]
-
-    def scene(self, data, t):
-        return draw_ie_scene(self.scene_cfg, data, t)
-
-
-def per_trial_clearance(cfg: IEArmConfig, data: dict) -> torch.Tensor:
-    """``(B,)`` smallest distance over the run between the arm's segments and the obstacle's edge."""
-    parents = torch.tensor(cfg.body().parents) + 1
-    joints, ends = data["info/joints"], data["info/ends"]
-    starts = joints.index_select(2, parents)
-    out = []
-    for o in cfg.obstacles:
-        edge = segment_clearance(starts, ends, data[f"info/{o['name']}"]) - o["radius"]  # (T, B, L)
-        out.append(edge.min(-1).values.min(0).values)
-    return torch.stack(out).min(0).values
 
 
 __all__ = ["RandomReachConfig", "RandomReachTask", "random_scenes"]

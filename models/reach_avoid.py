@@ -12,12 +12,10 @@ from __future__ import annotations
 
 import dataclasses
 
-import torch
-
-from pcaif import Task, register_task
+from pcaif import register_task
 
 from ._common import save_figure, subplots
-from ._ie import OBSTACLE_RADIUS, IEArmConfig, build_ie_arm, reach_metrics
+from ._ie import IEArmConfig, IEArmTask, reach_metrics
 
 
 @dataclasses.dataclass
@@ -32,18 +30,10 @@ class ReachAvoidConfig(IEArmConfig):
 
 
 @register_task
-class ReachAvoidTask(Task):
+class ReachAvoidTask(IEArmTask):
     name = "reach_avoid"
     summary = "4-DoF IE arm: reach a ball, avoid a square (fig:example_reachavoid) [avoidance open: crosses the square]"
     config_cls = ReachAvoidConfig
-
-    @property
-    def extent(self) -> float:
-        return 1.05 * sum(self.cfg.body().lengths)
-
-    def build(self):
-        agent, plant, self.target_links = build_ie_arm(self.cfg)
-        return agent, plant
 
     def step_metrics(self, t, out, obs, info):
         return {"hand_ball_dist": (info["ends"][:, self.target_links[0]] - info["ball"]).norm(dim=-1)}
@@ -63,22 +53,3 @@ class ReachAvoidTask(Task):
         for a in ax:
             a.legend(fontsize=7)
         return [save_figure(fig, out_dir, "reach_avoid.png")]
-
-    def scene(self, data, t):
-        return draw_ie_scene(self.cfg, data, t)
-
-
-def draw_ie_scene(cfg, data, t):
-    """Real body (segments by parent), believed body, targets and obstacles at step ``t``."""
-    parents = torch.tensor(cfg.body().parents) + 1
-    joints = data["info/joints"][t, 0]
-    scale = cfg.unit_length()
-    belief = torch.cat([torch.zeros(1, 2), data["mu_x/extrinsic"][t, 0, 0, 0, :, :2] * scale])
-    arms = [(torch.stack([joints[p], joints[j + 1]]), {"color": "tab:blue", "lw": 2}) for j, p in enumerate(parents.tolist())]
-    arms += [
-        (torch.stack([belief[p], belief[j + 1]]), {"color": "tab:cyan", "linestyle": "--", "lw": 0.8})
-        for j, p in enumerate(parents.tolist())
-    ]
-    objects = [(data[f"info/{o['name']}"][t, 0], "ball", 10.0, "tab:red") for o in cfg.targets]
-    objects += [(data[f"info/{o['name']}"][t, 0], "square", o.get("radius", OBSTACLE_RADIUS), "tab:green") for o in cfg.obstacles]
-    return {"arms": arms, "objects": objects, "text": f"t={t}"}

@@ -18,7 +18,7 @@ from .logging import TensorBoardLogger, save_gif
 from .rollout import Recorder, rollout
 from .tasks import DEFAULT_TASK, get_task
 
-__all__ = ["run_task", "resolve_config"]
+__all__ = ["run_task", "resolve_config", "record_task"]
 
 log = logging.getLogger(__name__)
 GIF_FRAMES = 120  #: at most this many frames in a GIF
@@ -82,6 +82,23 @@ def run_task(
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     log.info("%s: wrote %s", name, out_dir)
     return metrics
+
+
+def record_task(task: str, overrides: Mapping[str, Any] | None = None):
+    """Build ``task`` with ``overrides`` and roll it out for its ``steps`` with a Recorder, writing nothing.
+
+    For tests and parameter searches: it runs in the current default dtype (not the config's ``dtype``)
+    and on the plant's device, without TensorBoard, plots or progress bar.
+
+    Returns:
+        ``(job, data)``: the task object (for its :meth:`~pcaif.Task.metrics`) and the recorded data.
+    """
+    cfg = resolve_config(task, overrides)
+    job = get_task(task)(cfg)
+    agent, plant = job.build()
+    recorder = Recorder()
+    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder], progress=False)
+    return job, recorder.data
 
 
 def _rollout_job(job, out_dir: Path, gif: bool, progress: bool | None) -> tuple[dict[str, Any], list[str]]:

@@ -24,13 +24,6 @@ def assert_close(actual, expected, tol=EXACT, msg: str = "") -> None:
 
 def run_task(task: str, **overrides):
     """Build a registered task with ``overrides``, roll it out for its ``steps`` with a Recorder: ``(job, data)``."""
-    from pcaif.rollout import Recorder, rollout
-    from pcaif.runner import resolve_config
-    from pcaif.tasks import get_task
+    from pcaif.runner import record_task
 
-    cfg = resolve_config(task, overrides)
-    job = get_task(task)(cfg)
-    agent, plant = job.build()
-    recorder = Recorder()
-    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder], progress=False)
-    return job, recorder.data
+    return record_task(task, overrides)

@@ -47,8 +47,8 @@ class ObjectSpec:
         if self.motion not in MOTIONS:
             raise ValueError(f"object '{self.name}': motion must be one of {MOTIONS}, got '{self.motion}'")
         if self.bounds is not None:
-            box = torch.as_tensor(self.bounds, dtype=torch.float64).reshape(-1, 4) if len(self.bounds) else torch.zeros(0, 4)
-            if box.shape[0] == 0 or torch.as_tensor(self.bounds).shape[-1] != 4 or (box[:, :2] >= box[:, 2:]).any():
+            box = torch.as_tensor(self.bounds, dtype=torch.float64)
+            if box.dim() not in (1, 2) or box.shape[-1] != 4 or not (box[..., :2] < box[..., 2:]).all():
                 raise ValueError(
                     f"object '{self.name}': bounds must be [xmin, ymin, xmax, ymax] (or one per batch element), got {self.bounds}"
                 )
