@@ -19,7 +19,7 @@ from pcaif.hierarchy import ExtrinsicAttractor, PlanarIE, Repulsion, SumDynamics
 from pcaif.kinematics import BodySpec, LinkSpec, chain
 from pcaif.rollout import section
 
-from ._common import ArmTaskConfig, Task, first_step_within, proprio_noise, proprio_pathway
+from ._common import ArmTaskConfig, Task, first_step_within, proprio_noise, proprio_pathway, save_figure, subplots
 
 OBSTACLE_RADIUS = 30.0  #: an obstacle's radius (plant units) when its spec gives none
 
@@ -88,17 +88,28 @@ class IEArmConfig(ArmTaskConfig):
             "pi_dynamics_orientation",
             "cause_rate",
         )
-        links = len(self.body())  # raises on a bad spec
+        self.body()  # raises on a bad spec
         for i, target in enumerate(self.targets):
             missing = {"name", "start"} - set(target)
             if missing:
                 raise ConfigError(f"targets[{i}]: missing {sorted(missing)}")
-            if not -links <= target.get("link", -1) < links:
-                raise ConfigError(f"targets[{i}].link: {target['link']} is not a link of this {links}-link body")
+            self.target_link(i)
         for i, obstacle in enumerate(self.obstacles):
             missing = {"name", "start"} - set(obstacle)
             if missing:
                 raise ConfigError(f"obstacles[{i}]: missing {sorted(missing)}")
+
+    def target_link(self, i: int) -> int:
+        """Index of the link that reaches ``targets[i]``: its ``link`` entry, an index (``-1`` = last) or a link name."""
+        body = self.body()
+        link = self.targets[i].get("link", -1)
+        if isinstance(link, str):
+            if link not in body.names:
+                raise ConfigError(f"targets[{i}].link: no link named '{link}' (links: {', '.join(body.names)})")
+            return body.names.index(link)
+        if not isinstance(link, int) or not -len(body) <= link < len(body):
+            raise ConfigError(f"targets[{i}].link: {link!r} is not a link of this {len(body)}-link body")
+        return link % len(body)
 
     def unit_length(self) -> float:
         """Plant units per model unit."""
@@ -146,7 +157,7 @@ def build_ie_arm(cfg: IEArmConfig):
     ie = PlanarIE(BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]))
     links = len(body)
     names = [t["name"] for t in cfg.targets] + [o["name"] for o in cfg.obstacles]
-    target_links = [t.get("link", -1) % links for t in cfg.targets] + [-1] * len(cfg.obstacles)
+    target_links = [cfg.target_link(i) for i in range(len(cfg.targets))] + [-1] * len(cfg.obstacles)
     proprio, proprio_sensor, action_map = proprio_pathway(cfg, "intrinsic", links)
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
     pi_objects = torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1)
@@ -250,7 +261,8 @@ class IEArmTask(Task):
 
     @property
     def extent(self) -> float:
-        return 1.05 * sum(self.cfg.body().lengths)
+        body = self.cfg.body()  # the longest path from the base to a link's end
+        return 1.05 * float((body.ancestors.double() @ torch.tensor(body.lengths, dtype=torch.float64)).max())
 
     def build(self):
         self.arm_cfg = self.arm_config()
@@ -259,3 +271,36 @@ class IEArmTask(Task):
 
     def scene(self, data, t):
         return draw_ie_scene(self.arm_cfg, data, t)
+
+
+class ReachTargetsTask(IEArmTask):
+    """An IE-arm task whose goal is to bring chosen links to targets (while avoiding obstacles):
+    per-step link–target distances, :func:`reach_metrics`, and a plot of the distances and energies."""
+
+    def distances(self, ends: torch.Tensor, info: dict) -> dict[str, torch.Tensor]:
+        """``{"dist_<target>": |link − target|}`` for ``ends (…, L, 2)`` and the plant's object positions."""
+        return {
+            f"dist_{t['name']}": (ends[..., self.target_links[c], :] - info[t["name"]]).norm(dim=-1)
+            for c, t in enumerate(self.arm_cfg.targets)
+        }
+
+    def step_metrics(self, t, out, obs, info):
+        return self.distances(info["ends"], info)
+
+    def metrics(self, data):
+        return reach_metrics(self.arm_cfg, data, self.target_links)
+
+    def plot(self, data, out_dir):
+        info = section(data, "info")
+        fig, ax = subplots(2, figsize=(7, 5))
+        for key, dist in self.distances(info["ends"], info).items():
+            ax[0].plot(dist[:, 0], label=key.removeprefix("dist_"))
+        ax[0].axhline(self.arm_cfg.reach_tolerance, color="k", lw=0.6, ls=":")
+        ax[0].set_ylabel("|link − target|")
+        ax[0].set_yscale("log")
+        ax[1].plot(data["term/extrinsic/prior_x"][:, 0], label="E extrinsic (IE link)")
+        ax[1].plot(data["term/extrinsic/dynamics"][:, 0], label="E extrinsic dynamics")
+        ax[1].set_xlabel("step")
+        for a in ax:
+            a.legend(fontsize=7)
+        return [save_figure(fig, out_dir, f"{self.name}.png")]

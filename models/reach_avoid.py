@@ -14,8 +14,7 @@ import dataclasses
 
 from pcaif import register_task
 
-from ._common import save_figure, subplots
-from ._ie import IEArmConfig, IEArmTask, reach_metrics
+from ._ie import IEArmConfig, ReachTargetsTask
 
 
 @dataclasses.dataclass
@@ -30,26 +29,7 @@ class ReachAvoidConfig(IEArmConfig):
 
 
 @register_task
-class ReachAvoidTask(IEArmTask):
+class ReachAvoidTask(ReachTargetsTask):
     name = "reach_avoid"
     summary = "4-DoF IE arm: reach a ball, avoid a square (fig:example_reachavoid) [avoidance open: crosses the square]"
     config_cls = ReachAvoidConfig
-
-    def step_metrics(self, t, out, obs, info):
-        return {"hand_ball_dist": (info["ends"][:, self.target_links[0]] - info["ball"]).norm(dim=-1)}
-
-    def metrics(self, data):
-        return reach_metrics(self.cfg, data, self.target_links)
-
-    def plot(self, data, out_dir):
-        ends = data["info/ends"][:, 0]
-        fig, ax = subplots(2, figsize=(7, 5))
-        ax[0].plot((ends[:, self.target_links[0]] - data["info/ball"][:, 0]).norm(dim=-1), label="|hand − ball|")
-        ax[0].axhline(self.cfg.reach_tolerance, color="k", lw=0.6, ls=":")
-        ax[0].set_ylabel("distance")
-        ax[1].plot(data["term/extrinsic/prior_x"][:, 0], label="E extrinsic (IE link)")
-        ax[1].plot(data["term/extrinsic/dynamics"][:, 0], label="E extrinsic dynamics")
-        ax[1].set_xlabel("step")
-        for a in ax:
-            a.legend(fontsize=7)
-        return [save_figure(fig, out_dir, "reach_avoid.png")]

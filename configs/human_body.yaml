@@ -1,0 +1,4 @@
+# fig:example_matrix: 23-DoF body (pelvis root: spine, head, two arms, two legs; models/human_body.py);
+# both fingertips and the head to targets while a ball sweeps in from the right and bounces back
+steps: 800
+reach_tolerance: 15.0

@@ -1,0 +1,77 @@
+"""``human_body``: a 23-DoF planar body brings both hands and the head to targets while a ball sweeps in from the side
+(``fig:example_matrix``).
+
+The body is a tree rooted at the pelvis: a spine of three links carrying the neck and head and two
+five-link arms (clavicle, upper arm, forearm, hand, fingers), and two four-link legs. Three attractors
+act on the extrinsic frames of the two fingertips and of the head; every link is repelled from the
+moving ball (``Repulsion``), which comes in from the right under the right shoulder and bounces back
+at ``x = 10``: its edge would overlap the upright spine by 10, so the body has to lean away. See ``models/_ie.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pcaif import register_task
+
+from ._ie import IEArmConfig, ReachTargetsTask
+
+
+def _link(name, parent, length, init_deg, limits_deg):
+    return {"name": name, "parent": parent, "length": length, "init_deg": init_deg, "limits_deg": limits_deg}
+
+
+def human() -> list[dict]:
+    """The 23-link body (plant units ≈ cm)."""
+    links = [
+        _link("spine1", -1, 50.0, 90.0, [60.0, 120.0]),
+        _link("spine2", "spine1", 50.0, 0.0, [-30.0, 30.0]),
+        _link("chest", "spine2", 40.0, 0.0, [-30.0, 30.0]),
+        _link("neck", "chest", 20.0, 0.0, [-45.0, 45.0]),
+        _link("head", "neck", 25.0, 0.0, [-45.0, 45.0]),
+    ]
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        links += [
+            _link(f"{side}_clavicle", "chest", 25.0, sign * 90.0, sorted([sign * 60.0, sign * 120.0])),
+            _link(f"{side}_upper_arm", f"{side}_clavicle", 55.0, sign * 80.0, [-180.0, 180.0]),
+            _link(f"{side}_forearm", f"{side}_upper_arm", 50.0, sign * 10.0, sorted([0.0, sign * 150.0])),
+            _link(f"{side}_hand", f"{side}_forearm", 20.0, 0.0, [-60.0, 60.0]),
+            _link(f"{side}_fingers", f"{side}_hand", 10.0, 0.0, [-60.0, 60.0]),
+        ]
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        links += [
+            _link(f"{side}_thigh", -1, 80.0, -90.0 - sign * 10.0, [-150.0, -30.0]),
+            _link(f"{side}_shin", f"{side}_thigh", 75.0, sign * 10.0, [-150.0, 150.0]),
+            _link(f"{side}_foot", f"{side}_shin", 25.0, -sign * 90.0, [-120.0, 120.0]),
+            _link(f"{side}_toes", f"{side}_foot", 10.0, 0.0, [-45.0, 45.0]),
+        ]
+    return links
+
+
+@dataclasses.dataclass
+class HumanBodyConfig(IEArmConfig):
+    steps: int = 800
+    length_unit: float = 80.0
+    reach_tolerance: float = 15.0
+    repulsion_gain: float = 4.0  # min_clearance 4.6 (gain 1: 0.7; without repulsion: -3.9)
+    links: list[dict] = dataclasses.field(default_factory=human)
+    targets: list[dict] = dataclasses.field(
+        default_factory=lambda: [
+            {"name": "target_left", "start": [-130.0, 210.0], "link": "l_fingers"},
+            {"name": "target_right", "start": [140.0, 180.0], "link": "r_fingers"},
+            {"name": "target_head", "start": [-30.0, 175.0], "link": "head"},
+        ]
+    )
+    obstacles: list[dict] = dataclasses.field(
+        default_factory=lambda: [{"name": "ball", "start": [260.0, 105.0], "velocity": [-1.0, 0.0], "radius": 20.0, "bounds": [10.0, 0.0, 300.0, 300.0]}]
+    )
+
+
+@register_task
+class HumanBodyTask(ReachTargetsTask):
+    name = "human_body"
+    summary = "23-DoF IE body: both hands and the head to targets, a ball sweeping in from the side (fig:example_matrix)"
+    config_cls = HumanBodyConfig
+
+
+__all__ = ["HumanBodyConfig", "HumanBodyTask", "human"]

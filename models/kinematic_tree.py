@@ -1,0 +1,64 @@
+"""``kinematic_tree``: a 28-DoF IE tree reaches four targets with the tips of its four branches (``fig:example_octopus``).
+
+The tree: a trunk of 4 links, splitting into two branches of 4 links, each splitting into two tips of 4
+links (4 + 2·4 + 4·4 = 28 joints). One attractor per tip acts on that tip's extrinsic frame; the whole
+tree is one batched IE hierarchy (``pcaif.hierarchy``), so a step costs the same number of tensor ops as
+for a 4-link arm. See ``models/_ie.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pcaif import register_task
+
+from ._ie import IEArmConfig, ReachTargetsTask
+
+
+def segment(links: list[dict], prefix: str, parent, n: int, length: float, first_deg: float) -> str:
+    """Append a serial segment of ``n`` links named ``prefix1…prefixN`` to ``links``; returns the last name."""
+    for k in range(n):
+        name = f"{prefix}{k + 1}"
+        limits = [-120.0, 120.0] if k == 0 else [-90.0, 90.0]
+        links.append(
+            {"name": name, "parent": parent, "length": length, "init_deg": first_deg if k == 0 else 0.0, "limits_deg": limits}
+        )
+        parent = name
+    return parent
+
+
+def octopus() -> list[dict]:
+    """The 28-link tree: trunk (4 × 60, upward), branches ``l``/``r`` (4 × 45, ±30°), tips ``la``…``rb`` (4 × 30, ±25°)."""
+    links: list[dict] = []
+    trunk = segment(links, "trunk", -1, 4, 60.0, 90.0)
+    for side, angle in (("l", 30.0), ("r", -30.0)):
+        branch = segment(links, side, trunk, 4, 45.0, angle)
+        for tip, tip_angle in (("a", 25.0), ("b", -25.0)):
+            segment(links, f"{side}{tip}", branch, 4, 30.0, tip_angle)
+    return links
+
+
+@dataclasses.dataclass
+class KinematicTreeConfig(IEArmConfig):
+    steps: int = 600
+    length_unit: float = 80.0
+    reach_tolerance: float = 15.0
+    links: list[dict] = dataclasses.field(default_factory=octopus)
+    targets: list[dict] = dataclasses.field(
+        default_factory=lambda: [
+            {"name": "target_la", "start": [-250.0, 300.0], "link": "la4"},
+            {"name": "target_lb", "start": [-100.0, 430.0], "link": "lb4"},
+            {"name": "target_ra", "start": [120.0, 420.0], "link": "ra4"},
+            {"name": "target_rb", "start": [260.0, 280.0], "link": "rb4"},
+        ]
+    )
+
+
+@register_task
+class KinematicTreeTask(ReachTargetsTask):
+    name = "kinematic_tree"
+    summary = "28-DoF IE tree: four branch tips to four targets (fig:example_octopus)"
+    config_cls = KinematicTreeConfig
+
+
+__all__ = ["KinematicTreeConfig", "KinematicTreeTask", "octopus", "segment"]
