@@ -10,10 +10,12 @@ in model units (the plant's divided by the arm's reach), so precisions and gains
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import torch
+from torch import nn
 
-from pcaif import Agent, ArmWorld, Likelihood, ObjectSpec, Precision, Sensor, SensorMap
+from pcaif import Agent, ArmWorld, Likelihood, ObjectSpec, Precision, Prior, Sensor, SensorMap
 from pcaif.config import ConfigError
 from pcaif.hierarchy import ExtrinsicAttractor, PlanarIE, Repulsion, SumDynamics, ie_units
 from pcaif.kinematics import BodySpec, LinkSpec, chain
@@ -123,7 +125,9 @@ class IEArmConfig(ArmTaskConfig):
 
 def extrinsic_dynamics(cfg: IEArmConfig, ie: PlanarIE, target_links: list[int], scale: float) -> SumDynamics:
     """Attraction of the chosen links to the targets, repulsion of every link from each obstacle."""
-    parts = [ExtrinsicAttractor(target_links, cfg.attractor_gain, max_speed=cfg.attractor_max_speed or None)]
+    parts = []
+    if cfg.targets:
+        parts.append(ExtrinsicAttractor(target_links, cfg.attractor_gain, max_speed=cfg.attractor_max_speed or None))
     for k, obstacle in enumerate(cfg.obstacles):
         radius = (obstacle.get("radius", OBSTACLE_RADIUS) + cfg.repulsion_margin) / scale
         parts.append(Repulsion([len(cfg.targets) + k], radius, cfg.repulsion_gain, ie.parent_index, base=ie.base[:2].tolist()))
@@ -150,8 +154,14 @@ def scene_specs(cfg: IEArmConfig) -> list[ObjectSpec]:
     return specs
 
 
-def build_ie_arm(cfg: IEArmConfig):
-    """Agent, plant and the attracted link of each target, for an IE-arm task."""
+def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: Sequence[nn.Module] = ()):
+    """Agent, plant and the attracted link of each target, for an IE-arm task.
+
+    Args:
+        intrinsic_prior: a prior over the intrinsic unit's states (e.g. an :class:`OrientationHold`), or ``None``.
+        paths: more extrinsic dynamics that act on one link each (``LineAttractor``, ``CircleAttractor``); the
+            links they move get the attracted links' ``pi_dynamics``.
+    """
     body = cfg.body()
     scale = cfg.unit_length()
     ie = PlanarIE(BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]))
@@ -162,33 +172,30 @@ def build_ie_arm(cfg: IEArmConfig):
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
     pi_objects = torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1)
     objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
-    # initial cause beliefs: the objects' starts (their mean when every batch element has its own scene)
-    starts = torch.stack([torch.as_tensor(o["start"]).reshape(-1, 2).mean(0) for o in cfg.targets + cfg.obstacles]) / scale
+    dynamics = extrinsic_dynamics(cfg, ie, target_links, scale)
+    dynamics.parts.extend(paths)
+    extrinsic = {
+        "likelihoods": {"vision": vision},
+        "dynamics": dynamics,
+        "dynamics_precision": extrinsic_dynamics_precision(cfg, links, target_links + [p.link for p in paths]),
+    }
+    sensors = [proprio_sensor, Sensor("ends", "extrinsic", "vision", scale=1 / scale)]
+    if names:  # hidden causes: the objects' positions, seen by vision
+        # initial cause beliefs: the objects' starts (their mean when every batch element has its own scene)
+        starts = torch.stack([torch.as_tensor(o["start"]).reshape(-1, 2).mean(0) for o in cfg.targets + cfg.obstacles]) / scale
+        extrinsic["likelihoods"]["objects"] = objects
+        extrinsic |= {"cause_shape": (len(names), 2), "cause_orders": 2, "cause_rate": cfg.cause_rate, "init_cause": starts}
+        sensors.append(Sensor(names, "extrinsic", "objects", orders=2, dt=cfg.dt, scale=1 / scale, stack=True))
     unit_i, unit_e = ie_units(
         ie,
         torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),  # (1, L)
         Precision(cfg.pi_extrinsic, name="extrinsic/ie"),
         link_orders=cfg.link_orders,
-        intrinsic={"likelihoods": {"proprio": proprio}},
-        extrinsic={
-            "likelihoods": {"vision": vision, "objects": objects},
-            "dynamics": extrinsic_dynamics(cfg, ie, target_links, scale),
-            "dynamics_precision": extrinsic_dynamics_precision(cfg, links, target_links),
-            "cause_shape": (len(names), 2),
-            "cause_orders": 2,
-            "cause_rate": cfg.cause_rate,
-            "init_cause": starts,
-        },
+        intrinsic={"likelihoods": {"proprio": proprio}, "prior_x": intrinsic_prior},
+        extrinsic=extrinsic,
         batch_size=cfg.batch_size,
     )
-    sensors = SensorMap(
-        [
-            proprio_sensor,
-            Sensor("ends", "extrinsic", "vision", scale=1 / scale),
-            Sensor(names, "extrinsic", "objects", orders=2, dt=cfg.dt, scale=1 / scale, stack=True),
-        ]
-    )
-    agent = Agent([unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+    agent = Agent([unit_i, unit_e], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.dt_action)
     plant = ArmWorld.from_body(
         body, dt=cfg.dt, objects=scene_specs(cfg), noise=proprio_noise(cfg), batch_size=cfg.batch_size, device=cfg.device
     )

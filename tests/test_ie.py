@@ -190,3 +190,48 @@ def test_repulsion_pushes_out_of_the_disc_and_does_not_move_the_obstacle_belief(
     assert_close(f[0, 0, 0, :2], torch.tensor([-1.0, 0.0]).to(f))
     grad_x, grad_v = torch.autograd.grad(f.square().sum(), (x, v), allow_unused=True)
     assert grad_v is None and torch.count_nonzero(grad_x) > 0
+
+
+def test_orientation_hold_errors_are_the_orientation_and_its_velocity():
+    """Prior errors of :class:`OrientationHold`: ``φ_j − φ*`` (wrapped) and ``φ_j'`` at the held joint, zero
+    elsewhere, for a random tree (``φ_j`` = sum of the angles of ``j`` and its ancestors, by hand)."""
+    from pcaif.hierarchy import OrientationHold
+
+    gen = torch.Generator().manual_seed(3)
+    body = random_tree(6, gen)
+    held, target = 5, 0.4
+    hold = OrientationHold(body.ancestors, [held], [target], base=0.1)
+    mu = torch.randn(3, 2, 1, 6, generator=gen, dtype=D64)  # (B, K, E, L)
+    eta = hold({"intrinsic": (mu, None)})
+    err = mu - eta
+    chain_of = [j for j in range(6) if body.ancestors[held, j]]  # held link and its ancestors, by hand
+    phi = 0.1 + mu[:, 0, 0, chain_of].sum(-1)
+    wrapped = torch.atan2(torch.sin(phi - target), torch.cos(phi - target))
+    assert_close(err[:, 0, 0, held], wrapped)
+    assert_close(err[:, 1, 0, held], mu[:, 1, 0, chain_of].sum(-1))
+    others = [j for j in range(6) if j != held]
+    assert_close(err[:, :, 0, others], torch.zeros(3, 2, 5, dtype=D64))
+
+
+@pytest.mark.parametrize("kind", ["line", "circle"])
+def test_path_attractors_follow_the_tangent_and_pull_back(kind):
+    """``f = s t + k (c − p)`` on the moved link only: a line along +x through (0, 1), a circle of radius 2
+    around the origin (counter-clockwise), at points computed by hand."""
+    from pcaif.hierarchy import CircleAttractor, LineAttractor
+
+    x = torch.zeros(1, 1, 3, 4, dtype=D64)
+    if kind == "line":
+        att = LineAttractor(1, origin=[0.0, 1.0], direction=[2.0, 0.0], speed=0.5, gain=2.0)
+        x[0, 0, 1, :2] = torch.tensor([3.0, 1.5])  # closest (3, 1), tangent (1, 0)
+        expected = torch.tensor([0.5, 2.0 * -0.5])
+    else:
+        att = CircleAttractor(1, centre=[0.0, 0.0], radius=2.0, speed=0.5, gain=2.0)
+        x[0, 0, 1, :2] = torch.tensor([3.0, 0.0])  # closest (2, 0), tangent (0, 1)
+        expected = torch.tensor([2.0 * -1.0, 0.5])
+    f = att(x, None)
+    assert_close(f[0, 0, 1, :2], expected.to(D64))
+    assert torch.count_nonzero(f[0, 0, [0, 2]]) == 0 and torch.count_nonzero(f[0, 0, 1, 2:]) == 0
+    with pytest.raises(ValueError, match="direction"):
+        LineAttractor(0, [0.0, 0.0], [0.0, 0.0], speed=1.0)
+    with pytest.raises(ValueError, match="radius"):
+        CircleAttractor(0, [0.0, 0.0], radius=0.0, speed=1.0)

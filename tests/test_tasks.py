@@ -8,7 +8,13 @@ Targets (reference code figures from DESIGN.md §5 in brackets):
   the last 50 steps [~51];
 * random_reach (static): ≥ 98 % of 10 random targets within 7.5 [95–100 %];
 * reach_avoid without its obstacle: within 20 before step 223, final error < 0.1 [223, 0.02]. With the
-  obstacle the arm still crosses it: that target is open (README, "Not done yet") and not tested here.
+  obstacle the arm still crosses it: that target is open (README, "Not done yet") and not tested here;
+* deep_reach: within 20 before step 628, final < 5 [628, 8.4];
+* kinematic_tree: all four tips within 15 before step 4608 [4608] (in 400 steps);
+* human_body: all three within 15 before step 3225 [3225, reaching only], never touching the ball;
+* keep_orientation: final < 5, hand orientation never off by 2° or more;
+* linear_motion, circular_motion: RMS distance from the path < 2 % of the arm's length, and the hand
+  covers at least 30 % of the commanded path (it moves at about a third of the commanded speed: open).
 """
 
 from __future__ import annotations
@@ -98,3 +104,36 @@ def test_every_training_task_smoke_runs(tmp_path):
         if cls.trains:
             metrics = cls(resolve_config(name, {"epochs": 1})).train(tmp_path / name, progress=False)
             assert metrics["epochs"] == 1, name
+
+
+def test_deep_reach_is_sooner_and_closer_than_the_reference():
+    m = run_metrics("deep_reach", steps=600)
+    assert 0 <= m["steps_to_reach"] < 628 and m["final_error"] < 5.0, m
+
+
+def test_kinematic_tree_reaches_four_targets_with_four_tips():
+    m = run_metrics("kinematic_tree", steps=400)
+    assert 0 <= m["steps_to_reach"] < 4608 and max(m["final_errors"]) < 15.0, m
+
+
+def test_human_body_reaches_three_targets_without_touching_the_ball():
+    m = run_metrics("human_body")
+    assert 0 <= m["steps_to_reach"] < 3225 and max(m["final_errors"]) < 15.0 and m["min_clearance"] > 0, m
+
+
+def test_human_body_touches_the_ball_without_the_repulsion():
+    """The ball's sweep does reach the body: without the repulsion it overlaps the spine."""
+    m = run_metrics("human_body", repulsion_gain=0.0)
+    assert m["min_clearance"] < 0, m
+
+
+def test_keep_orientation_reaches_with_the_hand_level():
+    m = run_metrics("keep_orientation")
+    assert m["final_error"] < 5.0 and m["max_orientation_error_deg"] < 2.0, m
+
+
+@pytest.mark.parametrize("task", ["linear_motion", "circular_motion"])
+def test_hand_follows_the_path(task):
+    m = run_metrics(task)
+    assert m["rms_path_error_rel"] < 0.02, m
+    assert m["path_travelled"] > 0.3 * m["path_travelled_target"], m

@@ -1,6 +1,9 @@
 """Hierarchies of units: intrinsic–extrinsic modules over chains and trees."""
 
 from .ie import EXTRINSIC_DIM, PlanarIE
-from .units import ExtrinsicAttractor, IELink, Repulsion, SumDynamics, ie_units
+from .projection import PerspectiveProjection
+from .units import CircleAttractor, ExtrinsicAttractor, IELink, LineAttractor, OrientationHold, Repulsion, SumDynamics, ie_units
 
-__all__ = ["EXTRINSIC_DIM", "ExtrinsicAttractor", "IELink", "PlanarIE", "Repulsion", "SumDynamics", "ie_units"]
+__all__ = ["CircleAttractor", "EXTRINSIC_DIM", "ExtrinsicAttractor", "IELink", "LineAttractor", "OrientationHold", "PlanarIE"]
+__all__ += ["Repulsion", "SumDynamics", "ie_units"]
+__all__ += ["PerspectiveProjection"]

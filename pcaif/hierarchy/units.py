@@ -12,7 +12,16 @@ from ..core.precision import Precision
 from ..core.unit import Prior, Unit
 from .ie import EXTRINSIC_DIM, PlanarIE
 
-__all__ = ["IELink", "ie_units", "ExtrinsicAttractor", "Repulsion", "SumDynamics"]
+__all__ = [
+    "IELink",
+    "ie_units",
+    "ExtrinsicAttractor",
+    "LineAttractor",
+    "CircleAttractor",
+    "OrientationHold",
+    "Repulsion",
+    "SumDynamics",
+]
 
 
 class IELink(nn.Module):
@@ -161,6 +170,127 @@ class Repulsion(nn.Module):
         out = torch.zeros_like(x)
         ent = torch.cat([push, torch.zeros_like(push)], dim=-1)
         return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+
+
+class OrientationHold(nn.Module):
+    r"""A prior that holds chosen links at absolute orientations, on the angles' path (``fig:example_maintain``).
+
+    In a planar tree a link's absolute orientation is the base orientation plus its own and its ancestors'
+    joint angles, ``φ_j = φ_0 + Σ_k A_jk θ_k``: linear in the intrinsic beliefs. Used as the ``mean`` of
+    the intrinsic unit's :class:`~pcaif.Prior`, it predicts every angle as its own belief except the held
+    joint's, ``η_j = θ_j + wrap(φ*_j − φ_j)``, and, at the first order, ``η_j' = θ_j' − φ_j'``. The prior
+    errors are then ``φ_j − φ*_j`` and ``φ_j'``: the whole chain is held to the orientation and to zero
+    angular velocity of the link at once (a linear intention ``W θ + b``, ``eq:intention``), so the held
+    joint turns against the motion of the joints above it without a lag, and the reach moves the others
+    so as not to disturb it. The errors of the other joints are zero whatever their precision.
+
+    Args:
+        ancestors: ``(L, L)`` ancestor-or-self matrix of the body (:attr:`BodySpec.ancestors`).
+        links: the held links; orientations: their target orientations (radians).
+        unit: the intrinsic unit's name; base: orientation of the base frame (radians).
+        orders: 1 holds the orientation, 2 also its velocity at zero.
+        entity: the entity whose links are held.
+    """
+
+    def __init__(
+        self,
+        ancestors: torch.Tensor,
+        links: Sequence[int],
+        orientations: Sequence[float],
+        unit: str = "intrinsic",
+        base: float = 0.0,
+        orders: int = 2,
+        entity: int = 0,
+    ):
+        super().__init__()
+        if len(links) != len(orientations):
+            raise ValueError(f"orientation hold: {len(links)} links but {len(orientations)} orientations")
+        if orders not in (1, 2):
+            raise ValueError(f"orientation hold: orders must be 1 or 2, got {orders}")
+        self.register_buffer("rows", ancestors[list(links)].to(torch.get_default_dtype()))  # (H, L)
+        self.register_buffer("links", torch.tensor(list(links)))
+        self.register_buffer("targets", torch.as_tensor(orientations, dtype=torch.get_default_dtype()))
+        self.unit, self.base, self.orders, self.entity = unit, base, orders, entity
+
+    def forward(self, beliefs) -> torch.Tensor:
+        mu = beliefs[self.unit][0][:, : self.orders]  # (B, K', E, L)
+        phi = mu[:, :, self.entity] @ self.rows.T  # (B, K', H)
+        err = self.targets - self.base - phi[:, 0]
+        shift = torch.cat([torch.atan2(torch.sin(err), torch.cos(err)).unsqueeze(1), -phi[:, 1:]], dim=1)
+        ent = mu[:, :, self.entity].index_add(2, self.links, shift)
+        return torch.cat([mu[:, :, : self.entity], ent.unsqueeze(2), mu[:, :, self.entity + 1 :]], dim=2)
+
+
+class _PathAttractor(nn.Module):
+    r"""A first-order extrinsic attractor that moves a link along a path (``fig:example_circular``):
+    ``f = s t(p) + k (c(p) − p)``, with ``c(p)`` the path's point closest to the link's position ``p`` and
+    ``t(p)`` the path's unit tangent there. The first term drives the motion along the path at speed ``s``,
+    the second pulls the link back onto it; the velocity belief of the link follows ``f``.
+    """
+
+    def __init__(self, link: int, speed: float, gain: float, entity: int = 0):
+        super().__init__()
+        if gain < 0:
+            raise ValueError(f"path attractor: gain must be >= 0, got {gain}")
+        self.link, self.speed, self.gain, self.entity = link, speed, gain, entity
+
+    def closest_and_tangent(self, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        raise NotImplementedError
+
+    def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
+        p = x[:, self.entity, self.link, :2]  # (B, 2)
+        closest, tangent = self.closest_and_tangent(p)
+        f = self.speed * tangent + self.gain * (closest - p)
+        out = torch.zeros_like(x)
+        ent = out[:, self.entity].index_add(
+            1, torch.tensor([self.link], device=x.device), torch.cat([f, torch.zeros_like(f)], -1)[:, None]
+        )
+        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+
+
+class LineAttractor(_PathAttractor):
+    """Move ``link`` along the straight line through ``origin`` in ``direction`` at ``speed`` (model units)."""
+
+    def __init__(
+        self, link: int, origin: Sequence[float], direction: Sequence[float], speed: float, gain: float = 1.0, entity: int = 0
+    ):
+        super().__init__(link, speed, gain, entity)
+        direction = torch.as_tensor(direction, dtype=torch.get_default_dtype())
+        if direction.shape != (2,) or float(direction.norm()) == 0:
+            raise ValueError(f"line attractor: direction must be a non-zero 2-vector, got {direction.tolist()}")
+        self.register_buffer("origin", torch.as_tensor(origin, dtype=torch.get_default_dtype()))
+        self.register_buffer("direction", direction / direction.norm())
+
+    def closest_and_tangent(self, p):
+        d = self.direction.to(p)
+        along = ((p - self.origin.to(p)) * d).sum(-1, keepdim=True)
+        return self.origin.to(p) + along * d, d.expand_as(p)
+
+
+class CircleAttractor(_PathAttractor):
+    """Move ``link`` around the circle (``centre``, ``radius``) at ``speed``, counter-clockwise unless ``clockwise``."""
+
+    def __init__(
+        self,
+        link: int,
+        centre: Sequence[float],
+        radius: float,
+        speed: float,
+        gain: float = 1.0,
+        clockwise: bool = False,
+        entity: int = 0,
+    ):
+        super().__init__(link, speed, gain, entity)
+        if radius <= 0:
+            raise ValueError(f"circle attractor: radius must be > 0, got {radius}")
+        self.register_buffer("centre", torch.as_tensor(centre, dtype=torch.get_default_dtype()))
+        self.radius, self.sign = radius, -1.0 if clockwise else 1.0
+
+    def closest_and_tangent(self, p):
+        r = p - self.centre.to(p)
+        u = r / r.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        tangent = self.sign * torch.stack([-u[:, 1], u[:, 0]], -1)
+        return self.centre.to(p) + self.radius * u, tangent
 
 
 class SumDynamics(nn.Module):

@@ -1,0 +1,386 @@
+"""``depth_estimation``: two eyes verge on a target and infer its depth (``fig:example_camera``, Priorelli 2023c).
+
+Top view (head frame: ``x`` lateral, ``y`` depth). The eyes sit at ``(∓b/2, 0)`` on a baseline ``b`` and
+turn by velocity commands; each sees the pinhole projection of a static target on its 1-D image
+(:class:`~pcaif.hierarchy.PerspectiveProjection`) and feels its own gaze angle and angular velocity
+(proprioception in two orders, as in the arm tasks). The defaults are the geometry of the reference code:
+eyes at ±40, focal length 10, targets 50 to 250 ahead within ±25° of straight ahead.
+
+The agent is one unit, ``eyes``:
+
+* hidden states ``μ̃ₓ = [θ, θ']``: the two gaze angles, observed by proprioception;
+* hidden cause ``μᵥ = (x, 1/depth)`` (default, ``target_coordinates: inverse_depth``) or ``(x, depth)``:
+  the absolute position of the target in the head frame, a static cause (``eq:v_update``), like the
+  target angle of the ``track`` task;
+* likelihood ``image``: ``g(θ, v) = f · q_lat / q_depth`` with ``q = R(θ)ᵀ (v − e)``: the IE
+  roto-translation of ``eq:kin_lkh`` (intrinsic: the eye's angle; extrinsic: the target) followed by
+  the projection, for both eyes in one op;
+* dynamics ``f(θ, v) = k (atan2(v_x − e_x, v_y − e_y) − θ)``: each eye is pulled to fixate the believed
+  target, so the eyes verge on it; the reflex arc turns the pull into eye velocities.
+
+Nothing triangulates explicitly: the target belief moves down the gradient of the two images' errors
+(and of the fixation attractor), and the one point that explains both images at the felt angles is the
+target. Once the eyes fixate it, both images are zero and the depth is carried by the vergence. Inside
+the model, positions are divided by ``length_unit`` and images by the focal length (normalised image
+coordinates, model focal length 1), so precisions and gains are of order one.
+
+How fast: the images' curvature along the depth of a far target is ``∝ b² / D⁴`` and across a near one
+``∝ 1 / D²``, so the step that keeps the nearest targets (50) stable leaves the farthest (250) with a time
+constant of ~600 steps (seed 0, ``target_coordinates: depth``: the worst of 8 targets, at depth 244, is within
+2 % from step 1537). The default holds the belief as ``(x, 1/depth)`` instead, whose curvature along the
+depth does not depend on it (the usual parameterisation of depth in visual SLAM): the same 8 targets are
+within 2 % from step 128, 64 targets from step 384 (against ~2100).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+from torch import nn
+
+from pcaif import Agent, Likelihood, Precision, Sensor, SensorMap, Unit, register_task
+from pcaif.config import ConfigError
+from pcaif.core.errors import check_tensor
+from pcaif.hierarchy import PerspectiveProjection
+from pcaif.plants import Observation
+
+from ._common import ArmTaskConfig, Task, first_step_within, proprio_noise, proprio_pathway, save_figure
+
+COORDINATES = ("depth", "inverse_depth")
+MIN_INVERSE_DEPTH = 1e-3  #: ``1/depth`` is clamped here (model units): the model's farthest point
+
+
+@dataclasses.dataclass
+class DepthEstimationConfig(ArmTaskConfig):
+    """Attributes:
+    baseline: distance between the eyes (plant units); the eyes are at ``(∓baseline/2, 0)``.
+    focal_length: ``f`` of both eyes' pinholes (image units).
+    init_deg: initial gaze angles (left, right; 0 = straight ahead, positive toward ``+x``).
+    limit_deg: the eyes turn within ``±limit_deg``.
+    targets: ``[x, depth]`` of the target (one for every batch element, or one each); empty: drawn at
+        random, one per batch element, from a generator seeded by ``seed``: depth uniform in
+        ``depth_range``, direction from the head's centre uniform within ``±azimuth_deg``.
+    belief_init: initial belief over the target ``[x, depth]`` (plant units).
+    target_coordinates: the cause holds ``(x, depth)`` (``depth``) or ``(x, 1/depth)`` (``inverse_depth``).
+    length_unit: plant units per model unit.
+    pi_image: ``Π`` of the projected images (normalised image coordinates).
+    pi_dynamics, fixation_gain: ``Πₓ`` and ``k`` of the fixation attractor.
+    cause_rate: rate of the target belief's update.
+    min_depth: the model clamps a believed point's depth in an eye's frame at this (plant units).
+    noise_image: std of the image noise (image units).
+    tolerance_rel: relative depth error of ``steps_to_converge``.
+    """
+
+    steps: int = 400
+    batch_size: int = 8
+    baseline: float = 80.0
+    focal_length: float = 10.0
+    init_deg: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+    limit_deg: float = 60.0
+    targets: list[list[float]] = dataclasses.field(default_factory=list)
+    depth_range: list[float] = dataclasses.field(default_factory=lambda: [50.0, 250.0])
+    azimuth_deg: float = 25.0
+    belief_init: list[float] = dataclasses.field(default_factory=lambda: [0.0, 150.0])
+    target_coordinates: str = "inverse_depth"
+    length_unit: float = 100.0
+    pi_image: float = 1.0
+    pi_dynamics: float = 1.0
+    fixation_gain: float = 0.5
+    cause_rate: float = 1.0
+    min_depth: float = 5.0
+    noise_image: float = 0.0
+    tolerance_rel: float = 0.02
+
+    def validate(self) -> None:
+        super().validate()
+        self.require_positive("baseline", "focal_length", "length_unit", "pi_image", "pi_dynamics", "fixation_gain")
+        self.require_positive("cause_rate", "min_depth", "tolerance_rel")
+        self.require_length(2, "init_deg", "belief_init", "depth_range")
+        if self.target_coordinates not in COORDINATES:
+            raise ConfigError(f"target_coordinates must be one of {COORDINATES}, got {self.target_coordinates!r}")
+        if not 0 < self.limit_deg < 90:
+            raise ConfigError(f"limit_deg must be in (0, 90), got {self.limit_deg}")
+        if any(abs(a) > self.limit_deg for a in self.init_deg):
+            raise ConfigError(f"init_deg: {self.init_deg} outside ±limit_deg = ±{self.limit_deg}")
+        if not 0 < self.depth_range[0] <= self.depth_range[1]:
+            raise ConfigError(f"depth_range must be [min, max] with 0 < min <= max, got {self.depth_range}")
+        if not 0 <= self.azimuth_deg < 90:
+            raise ConfigError(f"azimuth_deg must be in [0, 90), got {self.azimuth_deg}")
+        if self.noise_image < 0:
+            raise ConfigError(f"noise_image must be >= 0, got {self.noise_image}")
+        if self.belief_init[1] <= 0:
+            raise ConfigError(f"belief_init: the believed depth must be > 0 (in front of the eyes), got {self.belief_init}")
+        if self.targets and len(self.targets) not in (1, self.batch_size):
+            raise ConfigError(f"targets: give 1 or batch_size={self.batch_size} targets, got {len(self.targets)}")
+        for i, target in enumerate(self.targets):
+            self._check_target(i, target)
+
+    def _check_target(self, i: int, target: list[float]) -> None:
+        if len(target) != 2:
+            raise ConfigError(f"targets[{i}]: expected [x, depth], got {target}")
+        if target[1] <= 0:
+            raise ConfigError(f"targets[{i}]: depth {target[1]} is not in front of the eyes (must be > 0)")
+        angles = torch.deg2rad(torch.tensor(self.init_deg, dtype=torch.float64))
+        eyes = PerspectiveProjection(self.eye_positions(), self.focal_length)
+        if (eyes.eye_frames(angles, torch.tensor(target, dtype=torch.float64))[:, 1] <= 0).any():
+            raise ConfigError(f"targets[{i}]: {target} is behind an eye at the initial gaze init_deg={self.init_deg}")
+
+    def eye_positions(self) -> list[float]:
+        """Lateral positions of the eyes on the baseline ``y = 0``."""
+        return [-self.baseline / 2, self.baseline / 2]
+
+
+def draw_targets(cfg: DepthEstimationConfig) -> torch.Tensor:
+    """``(B, 2)`` targets: the configured ones, or random ones from a generator seeded by ``cfg.seed``."""
+    if cfg.targets:
+        return torch.tensor(cfg.targets, dtype=torch.float64).expand(cfg.batch_size, 2).clone()
+    gen = torch.Generator().manual_seed(cfg.seed)
+    u = torch.rand((cfg.batch_size, 2), generator=gen, dtype=torch.float64)
+    lo, hi = cfg.depth_range
+    depth = lo + u[:, 0] * (hi - lo)
+    azimuth = math.radians(cfg.azimuth_deg) * (2 * u[:, 1] - 1)
+    return torch.stack([depth * torch.tan(azimuth), depth], dim=-1)
+
+
+class BinocularEyes:
+    """Generative process: ``θ_{t+1} = clip(θ_t + Δt a_t, ±limit)`` for every eye, one static target per batch element.
+
+    Observations: ``joint_angles`` and ``joint_velocities`` ``(B, N)`` (the gaze angles, radians, and
+    their velocities), ``image`` ``(B, N)`` (the target's projection in every eye). ``info`` holds the
+    same without noise, plus ``target`` ``(B, 2)``. An eye turned so far that the target is behind it
+    raises ``ValueError`` (its image is undefined).
+
+    Args:
+        projection: the eyes (positions, focal length).
+        targets: ``(B, 2)`` head-frame targets.
+        init_angles_deg: ``(N,)`` initial gaze angles; limit_deg: the eyes turn within ``±limit_deg``.
+        dt: time between steps. noise: ``{observation key: std}``.
+    """
+
+    def __init__(self, projection, targets, init_angles_deg, *, limit_deg: float, dt: float, noise=None, device=None):
+        self.projection = projection.to(device)
+        self.targets = torch.as_tensor(targets, dtype=torch.get_default_dtype(), device=device)
+        self.batch_size = self.targets.shape[0]
+        check_tensor("eyes: targets", self.targets, (self.batch_size, 2))
+        self.init = torch.deg2rad(torch.as_tensor(init_angles_deg, dtype=self.targets.dtype, device=device))
+        self.limit, self.dt = math.radians(limit_deg), dt
+        self.noise = dict(noise or {})
+        self.generator = torch.Generator(device=self.targets.device)
+        self.reset(0)
+
+    def reset(self, seed: int | None = None) -> Observation:
+        if seed is not None:
+            self.generator.manual_seed(seed)
+        self.angles = self.init.expand(self.batch_size, self.projection.num_eyes).clone()
+        self.velocities = torch.zeros_like(self.angles)
+        return self.observe()[0]
+
+    def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]:
+        if action is None:
+            action = torch.zeros_like(self.angles)
+        check_tensor("eyes action", action, tuple(self.angles.shape))
+        new = (self.angles + self.dt * action.to(self.angles)).clamp(-self.limit, self.limit)
+        self.velocities = (new - self.angles) / self.dt
+        self.angles = new
+        return self.observe()
+
+    def observe(self) -> tuple[Observation, Observation]:
+        try:
+            image = self.projection(self.angles, self.targets)  # (B, N)
+        except ValueError as err:
+            raise ValueError(f"eyes: the target left the field of view ({err}); the eye loop is unstable") from None
+        info: Observation = {
+            "joint_angles": self.angles,
+            "joint_velocities": self.velocities,
+            "image": image,
+            "target": self.targets,
+        }
+        obs = dict(info)
+        for key, std in self.noise.items():
+            if key not in obs:
+                raise ValueError(f"eyes: noise for unknown observation '{key}' (observations: {sorted(obs)})")
+            obs[key] = obs[key] + std * torch.randn(
+                obs[key].shape, generator=self.generator, dtype=image.dtype, device=image.device
+            )
+        self.last_observation = obs
+        return obs, info
+
+    def state_dict(self) -> dict:
+        state = {"angles": self.angles.clone(), "velocities": self.velocities.clone(), "generator": self.generator.get_state()}
+        state["last_observation"] = {k: v.clone() for k, v in self.last_observation.items()}
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.angles, self.velocities = state["angles"].clone(), state["velocities"].clone()
+        self.generator.set_state(state["generator"])
+        self.last_observation = {k: v.clone() for k, v in state["last_observation"].items()}
+
+
+def head_point(v: torch.Tensor, coordinates: str) -> torch.Tensor:
+    """The believed target in the head frame ``(…, 2)`` from the cause: ``(x, depth)`` as it is, or ``(x, 1/depth)``."""
+    if coordinates == "depth":
+        return v
+    return torch.stack([v[..., 0], 1 / v[..., 1].clamp_min(MIN_INVERSE_DEPTH)], dim=-1)
+
+
+def cause_of(point: torch.Tensor, coordinates: str) -> torch.Tensor:
+    """The inverse of :func:`head_point`."""
+    return point if coordinates == "depth" else torch.stack([point[..., 0], 1 / point[..., 1]], dim=-1)
+
+
+class TargetImages(nn.Module):
+    """``g_image(θ, ṽ)``: the believed target ``v (B, 1, 2)`` projected into every eye at the angles ``θ (B, N)``."""
+
+    def __init__(self, projection: PerspectiveProjection, coordinates: str = "depth"):
+        super().__init__()
+        self.projection, self.coordinates = projection, coordinates
+
+    def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        return self.projection(x, head_point(v[:, 0], self.coordinates))
+
+
+class Fixation(nn.Module):
+    """``f(θ, ṽ) = k (θ*(v) − θ)``: every eye turns toward the believed target, ``θ*_i = atan2(v − e_i)``."""
+
+    def __init__(self, projection: PerspectiveProjection, gain: float, coordinates: str = "depth"):
+        super().__init__()
+        self.projection, self.gain, self.coordinates = projection, gain, coordinates
+
+    def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        return self.gain * (self.projection.fixation_angles(head_point(v[:, 0], self.coordinates)) - x)
+
+
+def build_agent(cfg: DepthEstimationConfig) -> Agent:
+    """The ``eyes`` unit (gaze angles; the target as the hidden cause), its sensors and reflex arc."""
+    scale, coords = cfg.length_unit, cfg.target_coordinates
+    model = PerspectiveProjection([e / scale for e in cfg.eye_positions()], 1.0, min_depth=cfg.min_depth / scale)
+    proprio, proprio_sensor, action_map = proprio_pathway(cfg, "eyes", model.num_eyes)
+    image = Likelihood(TargetImages(model, coords), Precision(cfg.pi_image, name="eyes/image"))
+    unit = Unit(
+        "eyes",
+        (model.num_eyes,),
+        orders=2,
+        init_state=torch.deg2rad(torch.tensor(cfg.init_deg)),
+        dynamics=Fixation(model, cfg.fixation_gain, coords),
+        dynamics_precision=Precision(cfg.pi_dynamics, name="eyes/dynamics"),
+        likelihoods={"proprio": proprio, "image": image},
+        cause_shape=(2,),
+        cause_rate=cfg.cause_rate,
+        init_cause=cause_of(torch.tensor(cfg.belief_init) / scale, coords),
+        batch_size=cfg.batch_size,
+    )
+    sensors = SensorMap([proprio_sensor, Sensor("image", "eyes", "image", scale=1 / cfg.focal_length)])
+    return Agent([unit], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+
+
+@register_task
+class DepthEstimationTask(Task):
+    name = "depth_estimation"
+    summary = "two eyes fixate a target and infer its depth from their projections (fig:example_camera)"
+    config_cls = DepthEstimationConfig
+
+    @property
+    def extent(self) -> float:
+        return 1.1 * max([self.cfg.depth_range[1]] + [t[1] for t in self.cfg.targets])
+
+    def build(self):
+        cfg = self.cfg
+        noise = proprio_noise(cfg)
+        if cfg.noise_image > 0:
+            noise["image"] = cfg.noise_image
+        self.projection = PerspectiveProjection(cfg.eye_positions(), cfg.focal_length)
+        plant = BinocularEyes(
+            self.projection, draw_targets(cfg), cfg.init_deg, limit_deg=cfg.limit_deg, dt=cfg.dt, noise=noise, device=cfg.device
+        )
+        self.agent = build_agent(cfg)
+        return self.agent, plant
+
+    def believed(self, mu_v: torch.Tensor) -> torch.Tensor:
+        """The believed target in plant units ``(…, 2)`` from cause beliefs ``(…, 1, 2)``."""
+        return head_point(mu_v[..., 0, :], self.cfg.target_coordinates) * self.cfg.length_unit
+
+    def errors(self, target, believed, angles) -> dict[str, torch.Tensor]:
+        """Relative depth error ``(…,)`` and the worst eye's fixation error ``(…,)`` (degrees)."""
+        depth_rel = (believed[..., 1] - target[..., 1]).abs() / target[..., 1]
+        off = torch.rad2deg(self.projection.fixation_angles(target.to(angles)) - angles).abs().amax(-1)
+        return {"depth_error_rel": depth_rel, "fixation_error_deg": off}
+
+    def step_metrics(self, t, out, obs, info):
+        return self.errors(info["target"], self.believed(self.agent.units["eyes"].mu_v), info["joint_angles"])
+
+    def metrics(self, data):
+        target, angles = data["info/target"], data["info/joint_angles"]  # (T, B, 2), (T, B, N)
+        believed = self.believed(data["mu_v/eyes"])  # (T, B, 2)
+        err = self.errors(target, believed, angles)
+        first = first_step_within(err["depth_error_rel"], self.cfg.tolerance_rel)
+        vergence = self.projection.fixation_point(angles[-1])  # (B, 2): where the real gaze lines cross
+        return {
+            "depth_error_rel": float(err["depth_error_rel"][-1].max()),
+            "depth_error_rel_mean": float(err["depth_error_rel"][-1].mean()),
+            "position_error": float((believed[-1] - target[-1]).norm(dim=-1).max()),
+            "fixation_error_deg": float(err["fixation_error_deg"][-1].max()),
+            "vergence_depth_error_rel": float(((vergence[:, 1] - target[-1, :, 1]).abs() / target[-1, :, 1]).max()),
+            "steps_to_converge": int(first.max()) if (first >= 0).all() else -1,
+            "target_depths": [float(d) for d in target[-1, :, 1]],
+        }
+
+    def plot(self, data, out_dir):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        target, angles, image = data["info/target"], data["info/joint_angles"], data["info/image"]
+        believed = self.believed(data["mu_v/eyes"])
+        fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
+        self._draw_top_view(ax[0], data, len(angles) - 1)
+        ax[0].plot(believed[:, 0, 0], believed[:, 0, 1], color="tab:orange", lw=0.8, label="belief")
+        fixation = self.projection.fixation_point(angles[:, 0])
+        ax[0].plot(fixation[:, 0], fixation[:, 1], color="tab:blue", lw=0.8, label="fixation point")
+        ax[0].legend(fontsize=7, loc="lower right")
+        ax[0].set_title("top view (batch element 0)", fontsize=9)
+        seen = PerspectiveProjection(self.cfg.eye_positions(), self.cfg.focal_length, min_depth=self.cfg.min_depth)
+        predicted = seen(angles[:, 0], believed[:, 0].to(angles))  # (T, N): the belief as the real eyes would see it
+        for i, (name, colour) in enumerate([("left", "tab:blue"), ("right", "tab:green")]):
+            ax[1].plot(image[:, 0, i], color=colour, label=f"{name} eye: target")
+            ax[1].plot(predicted[:, i], color=colour, ls="--", lw=0.8, label=f"{name} eye: belief")
+        ax[1].set_xlabel("step")
+        ax[1].set_ylabel("image coordinate")
+        ax[1].legend(fontsize=7)
+        rel = self.errors(target, believed, angles)["depth_error_rel"]  # (T, B)
+        ax[2].plot(rel.clamp_min(1e-6), lw=0.7)
+        ax[2].axhline(self.cfg.tolerance_rel, color="k", lw=0.6, ls=":")
+        ax[2].set_yscale("log")
+        ax[2].set_xlabel("step")
+        ax[2].set_ylabel("|depth error| / depth (every element)")
+        return [save_figure(fig, out_dir, "depth_estimation.png")]
+
+    def _draw_top_view(self, ax, data, t):
+        scene = self.scene(data, t)
+        for line, style in scene["arms"]:
+            ax.plot(line[:, 0], line[:, 1], **style)
+        for xy, _, size, colour in scene["objects"]:
+            ax.plot(xy[0], xy[1], "o", color=colour, markersize=size / 2)
+        reach = self.extent
+        ax.set_xlim(-0.6 * reach, 0.6 * reach)
+        ax.set_ylim(-0.05 * reach, 1.05 * reach)
+        ax.set_aspect("equal")
+
+    def scene(self, data, t):
+        eyes = self.projection.eyes
+        angles = data["info/joint_angles"][t, 0]
+        reach = self.extent
+        gaze = [
+            torch.stack([e, e + reach * torch.stack([torch.sin(a), torch.cos(a)])]) for e, a in zip(eyes, angles, strict=True)
+        ]
+        return {
+            "arms": [(g, {"color": "tab:blue", "lw": 1.0}) for g in gaze],
+            "objects": [(e, "ball", 6.0, "tab:blue") for e in eyes]
+            + [
+                (data["info/target"][t, 0], "ball", 8.0, "tab:red"),
+                (self.believed(data["mu_v/eyes"][t, 0]), "ball", 6.0, "tab:orange"),
+            ],
+            "text": f"t={t}",
+        }

@@ -1,0 +1,85 @@
+"""``keep_orientation``: a 4-DoF IE arm reaches a ball while its hand keeps its initial orientation
+(``fig:example_maintain``: "moving with a glass in hand").
+
+Two constraints at once: the extrinsic attractor pulls the hand's position to the ball
+(``ExtrinsicAttractor``), and an intrinsic prior holds the hand's absolute orientation — the sum of the
+joint angles of the chain — at its initial value and its angular velocity at zero
+(:class:`~pcaif.hierarchy.OrientationHold`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from pcaif import Precision, Prior, register_task
+from pcaif.hierarchy import OrientationHold
+
+from ._common import save_figure, subplots
+from ._ie import IEArmConfig, ReachTargetsTask, build_ie_arm
+
+
+@dataclasses.dataclass
+class KeepOrientationConfig(IEArmConfig):
+    """Attributes:
+    pi_hold, pi_hold_vel: precisions of the hand orientation's prior and of its velocity's (zero).
+    """
+
+    steps: int = 800
+    length_unit: float = 150.0
+    attractor_max_speed: float = 0.15  # a bounded hand speed keeps the orientation error small (0: 5.0°, 0.2: 1.95°)
+    init_deg: list[float] = dataclasses.field(default_factory=lambda: [60.0, 30.0, 30.0, -30.0])
+    targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [200.0, 250.0], "link": -1}])
+    pi_hold: float = 1.0
+    pi_hold_vel: float = 1.0
+
+    def validate(self) -> None:
+        super().validate()
+        self.require_positive("pi_hold", "pi_hold_vel")
+
+    def hand_orientation(self) -> float:
+        """The hand's initial absolute orientation (radians): the sum of its chain's initial angles."""
+        body = self.body()
+        return float(body.ancestors[-1].double() @ torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)))
+
+
+def hand_orientation_error_deg(data: dict, target: float) -> torch.Tensor:
+    """``(T, B)`` |real hand orientation − target| in degrees (the last segment's direction in the plant)."""
+    seg = data["info/ends"][:, :, -1] - data["info/joints"][:, :, -2]
+    err = torch.atan2(seg[..., 1], seg[..., 0]) - target
+    return torch.rad2deg(torch.atan2(torch.sin(err), torch.cos(err))).abs()
+
+
+@register_task
+class KeepOrientationTask(ReachTargetsTask):
+    name = "keep_orientation"
+    summary = "4-DoF IE arm: reach a ball while the hand keeps its orientation (fig:example_maintain)"
+    config_cls = KeepOrientationConfig
+
+    def build(self):
+        cfg = self.arm_cfg = self.cfg
+        links = len(cfg.body())
+        hold = OrientationHold(cfg.body().ancestors, [links - 1], [cfg.hand_orientation()])
+        pi = torch.tensor([cfg.pi_hold, cfg.pi_hold_vel]).view(2, 1, 1)
+        prior = Prior(Precision(pi, name="intrinsic/hold"), mean=hold)
+        agent, plant, self.target_links = build_ie_arm(cfg, intrinsic_prior=prior)
+        return agent, plant
+
+    def metrics(self, data):
+        out = super().metrics(data)
+        err = hand_orientation_error_deg(data, self.cfg.hand_orientation())
+        out["max_orientation_error_deg"] = float(err.max())
+        out["final_orientation_error_deg"] = float(err[-1].max())
+        return out
+
+    def plot(self, data, out_dir):
+        paths = super().plot(data, out_dir)
+        fig, ax = subplots(1, figsize=(7, 3))
+        ax.plot(hand_orientation_error_deg(data, self.cfg.hand_orientation())[:, 0])
+        ax.set_xlabel("step")
+        ax.set_ylabel("|hand orientation error| (deg)")
+        return paths + [save_figure(fig, out_dir, "keep_orientation_angle.png")]
+
+
+__all__ = ["KeepOrientationConfig", "KeepOrientationTask", "hand_orientation_error_deg"]

@@ -1,0 +1,164 @@
+"""``linear_motion`` and ``circular_motion``: the hand of a 4-DoF IE arm follows a straight line or a circle
+(``fig:example_circular``).
+
+The goal is a first-order extrinsic attractor on the hand's frame (``LineAttractor``, ``CircleAttractor``):
+it prescribes the hand's *velocity*, ``f = s t(p) + k (c(p) − p)`` (along the path at speed ``s``, back onto
+it with gain ``k``), instead of a position to reach. Both paths start at the hand's initial position: the
+line heads in ``direction_deg``, the circle's centre lies ``radius`` away in ``direction_deg``.
+
+``rms_path_error_rel``: RMS over the run of the real hand's distance from the path, as a fraction of the
+arm's length; ``path_travelled`` (plant units along the path) shows that the hand did move.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+
+from pcaif import register_task
+from pcaif.config import ConfigError
+from pcaif.hierarchy import CircleAttractor, LineAttractor
+from pcaif.kinematics import tree_forward_kinematics
+
+from ._common import save_figure, subplots
+from ._ie import IEArmConfig, IEArmTask, build_ie_arm
+
+PATHS = ("line", "circle")
+
+
+@dataclasses.dataclass
+class PathMotionConfig(IEArmConfig):
+    """Attributes:
+    path: ``line`` or ``circle``; direction_deg: the line's heading, or where the circle's centre lies
+    from the start; radius: the circle's (plant units); clockwise: the circle's sense.
+    path_speed: speed along the path (plant units per step); path_gain: ``k`` back onto the path.
+    """
+
+    path: str = "line"
+    steps: int = 300
+    length_unit: float = 150.0
+    init_deg: list[float] = dataclasses.field(default_factory=lambda: [30.0, 60.0, 60.0, 30.0])
+    direction_deg: float = 0.0
+    radius: float = 80.0
+    clockwise: bool = False
+    path_speed: float = 1.0
+    path_gain: float = 0.5
+
+    def validate(self) -> None:
+        super().validate()
+        if self.path not in PATHS:
+            raise ConfigError(f"path must be one of {PATHS}, got '{self.path}'")
+        self.require_positive("radius", "path_speed")
+        if self.path_gain < 0:
+            raise ConfigError(f"path_gain must be >= 0, got {self.path_gain}")
+
+    def start(self) -> torch.Tensor:
+        """The hand's initial position (plant units)."""
+        body = self.body()
+        angles = torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64))
+        return tree_forward_kinematics(angles, torch.tensor(body.lengths, dtype=torch.float64), body.ancestors.double())[1][-1]
+
+    def heading(self) -> torch.Tensor:
+        a = math.radians(self.direction_deg)
+        return torch.tensor([math.cos(a), math.sin(a)], dtype=torch.float64)
+
+    def centre(self) -> torch.Tensor:
+        return self.start() + self.radius * self.heading()
+
+    def path_error(self, hand: torch.Tensor) -> torch.Tensor:
+        """Distance of ``hand (…, 2)`` from the path (plant units)."""
+        if self.path == "circle":
+            return ((hand - self.centre().to(hand)).norm(dim=-1) - self.radius).abs()
+        d = self.heading().to(hand)
+        rel = hand - self.start().to(hand)
+        return (rel - (rel * d).sum(-1, keepdim=True) * d).norm(dim=-1)
+
+    def travelled(self, hand: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` distance covered along the path by ``hand (T, B, 2)`` (the arc length for the circle)."""
+        if self.path == "circle":
+            rel = hand - self.centre().to(hand)
+            angle = torch.atan2(rel[..., 1], rel[..., 0])
+            step = torch.atan2(torch.sin(angle.diff(dim=0)), torch.cos(angle.diff(dim=0)))
+            return (step.sum(0) * (-1 if self.clockwise else 1)) * self.radius
+        return ((hand[-1] - hand[0]) * self.heading().to(hand)).sum(-1)
+
+
+class PathMotionTask(IEArmTask):
+    config_cls = PathMotionConfig
+    path = "line"
+
+    def __init__(self, cfg):
+        if cfg.path != self.path:
+            raise ConfigError(f"task {self.name} follows a {self.path}, got path '{cfg.path}'")
+        super().__init__(cfg)
+
+    def build(self):
+        cfg = self.arm_cfg = self.cfg
+        scale, hand = cfg.unit_length(), len(cfg.body()) - 1
+        speed = cfg.path_speed / (scale * cfg.dt)  # model units per unit time
+        if cfg.path == "line":
+            attractor = LineAttractor(hand, (cfg.start() / scale).tolist(), cfg.heading().tolist(), speed, cfg.path_gain)
+        else:
+            attractor = CircleAttractor(
+                hand, (cfg.centre() / scale).tolist(), cfg.radius / scale, speed, cfg.path_gain, cfg.clockwise
+            )
+        agent, plant, self.target_links = build_ie_arm(cfg, paths=[attractor])
+        return agent, plant
+
+    def step_metrics(self, t, out, obs, info):
+        return {"path_error": self.cfg.path_error(info["ends"][:, -1])}
+
+    def metrics(self, data):
+        hand = data["info/ends"][:, :, -1].double()  # (T, B, 2)
+        err = self.cfg.path_error(hand)
+        arm = float(sum(self.cfg.body().lengths))
+        return {
+            "rms_path_error_rel": float(err.square().mean(0).sqrt().max() / arm),
+            "max_path_error": float(err.max()),
+            "path_travelled": float(self.cfg.travelled(hand).mean()),
+            "path_travelled_target": self.cfg.path_speed * self.cfg.steps,
+        }
+
+    def scene(self, data, t):
+        out = super().scene(data, t)
+        hand = data["info/ends"][: t + 1, 0, -1]
+        out["arms"].append((hand, {"color": "tab:orange", "lw": 0.8}))
+        return out
+
+    def plot(self, data, out_dir):
+        hand = data["info/ends"][:, 0, -1].double()
+        fig, ax = subplots(2, figsize=(7, 5))
+        ax[0].plot(self.cfg.path_error(hand))
+        ax[0].set_ylabel("|hand − path|")
+        ax[1].plot(data["term/extrinsic/dynamics"][:, 0], label="E extrinsic dynamics")
+        ax[1].plot(data["term/extrinsic/prior_x"][:, 0], label="E extrinsic (IE link)")
+        ax[1].set_xlabel("step")
+        ax[1].legend(fontsize=7)
+        return [save_figure(fig, out_dir, f"{self.name}.png")]
+
+
+@register_task
+class LinearMotionTask(PathMotionTask):
+    name = "linear_motion"
+    summary = "4-DoF IE arm: the hand moves along a straight line (first-order extrinsic attractor, fig:example_circular)"
+    path = "line"
+
+
+@dataclasses.dataclass
+class CircularMotionConfig(PathMotionConfig):
+    path: str = "circle"
+    steps: int = 500
+    direction_deg: float = 0.0
+
+
+@register_task
+class CircularMotionTask(PathMotionTask):
+    name = "circular_motion"
+    summary = "4-DoF IE arm: the hand moves around a circle (first-order extrinsic attractor, fig:example_circular)"
+    config_cls = CircularMotionConfig
+    path = "circle"
+
+
+__all__ = ["CircularMotionConfig", "CircularMotionTask", "LinearMotionTask", "PathMotionConfig", "PathMotionTask"]
