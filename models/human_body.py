@@ -63,7 +63,15 @@ class HumanBodyConfig(IEArmConfig):
         ]
     )
     obstacles: list[dict] = dataclasses.field(
-        default_factory=lambda: [{"name": "ball", "start": [260.0, 105.0], "velocity": [-1.0, 0.0], "radius": 20.0, "bounds": [10.0, 0.0, 300.0, 300.0]}]
+        default_factory=lambda: [
+            {
+                "name": "ball",
+                "start": [260.0, 105.0],
+                "velocity": [-1.0, 0.0],
+                "radius": 20.0,
+                "bounds": [10.0, 0.0, 300.0, 300.0],
+            }
+        ]
     )
 
 
