@@ -10,6 +10,7 @@ from .config import ConfigError, TaskConfig
 from .core import (
     ActionMap,
     Agent,
+    AgentGroup,
     Attractor,
     DivergenceError,
     Intentions,
@@ -35,6 +36,7 @@ __version__ = "0.1.0"
 __all__ = [
     "ActionMap",
     "Agent",
+    "AgentGroup",
     "ArmWorld",
     "Attractor",
     "Callback",

@@ -235,3 +235,19 @@ def test_path_attractors_follow_the_tangent_and_pull_back(kind):
         LineAttractor(0, [0.0, 0.0], [0.0, 0.0], speed=1.0)
     with pytest.raises(ValueError, match="radius"):
         CircleAttractor(0, [0.0, 0.0], radius=0.0, speed=1.0)
+
+
+def test_link_attractor_pulls_one_link_to_another_and_not_the_other_way():
+    """``f_i = k (p_j − p_i)`` on link ``i`` only; the target link is given (no gradient through it)."""
+    from pcaif.hierarchy import LinkAttractor
+
+    att = LinkAttractor(0, 2, gain=0.5)
+    x = torch.zeros(1, 1, 3, 4, dtype=D64)
+    x[0, 0, 0, :2] = torch.tensor([1.0, 1.0])
+    x[0, 0, 2, :2] = torch.tensor([3.0, -1.0])
+    x.requires_grad_(True)
+    f = att(x, None)
+    assert_close(f[0, 0, 0, :2], torch.tensor([1.0, -1.0], dtype=D64))
+    assert torch.count_nonzero(f[0, 0, 1:]) == 0 and torch.count_nonzero(f[0, 0, 0, 2:]) == 0
+    (grad,) = torch.autograd.grad(f.sum(), x)
+    assert torch.count_nonzero(grad[0, 0, 2]) == 0

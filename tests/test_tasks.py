@@ -20,6 +20,7 @@ Targets (reference code figures from DESIGN.md §5 in brackets):
 from __future__ import annotations
 
 import pytest
+import torch
 
 from pcaif.config import config_dir
 from pcaif.runner import resolve_config
@@ -137,3 +138,42 @@ def test_hand_follows_the_path(task):
     m = run_metrics(task)
     assert m["rms_path_error_rel"] < 0.02, m
     assert m["path_travelled"] > 0.3 * m["path_travelled_target"], m
+
+
+def test_two_agents_pursue_their_goals_and_track_each_other():
+    """Both hands come at least twice as close to their goals as they started; each agent's belief of the
+    other's links (exteroception only) stays within 20 of the real ones on average."""
+    job, data = run_task("two_agents", steps=400)
+    m = job.metrics(data)
+    dist_a, dist_b = job._distances(data["info/ends"][:1])
+    assert m["min_dist_a"] < 0.5 * float(dist_a[0, 0]) and m["min_dist_b"] < 0.5 * float(dist_b[0, 0]), m
+    assert m["belief_of_other_error_a"] < 20 and m["belief_of_other_error_b"] < 20, m
+
+
+def test_agent_group_drives_each_members_joints_only():
+    from pcaif import AgentGroup
+
+    job = get_task("two_agents")(resolve_config("two_agents", {"steps": 5}))
+    group, plant = job.build()
+    obs = plant.reset(0)
+    for _ in range(3):
+        out = group.step(obs)
+        obs, _ = plant.step(out.action)
+    mount = len(job.cfg.lengths_a)
+    assert out.action.shape == (1, mount + 1 + len(job.cfg.lengths_b)) and out.action[0, mount] == 0
+    assert torch.count_nonzero(out.action[0, :mount]) > 0 and torch.count_nonzero(out.action[0, mount + 1 :]) > 0
+    assert set(out.terms) == {
+        f"{p}_{u}/{t}"
+        for p in "ab"
+        for u, t in [
+            ("intrinsic", "lik_proprio"),
+            ("extrinsic", "prior_x"),
+            ("extrinsic", "lik_vision"),
+            ("extrinsic", "dynamics"),
+        ]
+    }
+    a, b = group.agents["a"], group.agents["b"]
+    with pytest.raises(ValueError, match="unit names must differ"):
+        AgentGroup({"a": (a, lambda o: o, range(5)), "c": (a, lambda o: o, range(5))}, action_dim=9)
+    with pytest.raises(ValueError, match="member 'b' drives 4 joints but its action map has size 3"):
+        AgentGroup({"b": (b, lambda o: o, [0, 1, 2, 3])}, action_dim=9)

@@ -4,6 +4,7 @@ from .action import ActionMap, LinearActionMap
 from .agent import Agent, Inputs, StepOutput
 from .errors import DivergenceError
 from .generalized import shift, shift_by
+from .group import AgentGroup
 from .intention import Attractor, Intentions
 from .precision import Precision, gaussian_energy
 from .sensors import Sensor, SensorMap
@@ -12,6 +13,7 @@ from .unit import Beliefs, Likelihood, Prior, Unit, generalized_prediction
 __all__ = [
     "ActionMap",
     "Agent",
+    "AgentGroup",
     "Attractor",
     "Beliefs",
     "DivergenceError",

@@ -2,8 +2,18 @@
 
 from .ie import EXTRINSIC_DIM, PlanarIE
 from .projection import PerspectiveProjection
-from .units import CircleAttractor, ExtrinsicAttractor, IELink, LineAttractor, OrientationHold, Repulsion, SumDynamics, ie_units
+from .units import (
+    CircleAttractor,
+    ExtrinsicAttractor,
+    IELink,
+    LineAttractor,
+    LinkAttractor,
+    OrientationHold,
+    Repulsion,
+    SumDynamics,
+    ie_units,
+)
 
 __all__ = ["CircleAttractor", "EXTRINSIC_DIM", "ExtrinsicAttractor", "IELink", "LineAttractor", "OrientationHold", "PlanarIE"]
-__all__ += ["Repulsion", "SumDynamics", "ie_units"]
+__all__ += ["LinkAttractor", "Repulsion", "SumDynamics", "ie_units"]
 __all__ += ["PerspectiveProjection"]

@@ -16,6 +16,7 @@ __all__ = [
     "IELink",
     "ie_units",
     "ExtrinsicAttractor",
+    "LinkAttractor",
     "LineAttractor",
     "CircleAttractor",
     "OrientationHold",
@@ -118,6 +119,30 @@ class ExtrinsicAttractor(nn.Module):
             pull = pull + v[:, 1].index_select(1, self.causes)
         out = torch.zeros_like(x)
         ent = out[:, self.entity].index_add(1, self.links, torch.cat([pull, torch.zeros_like(pull)], dim=-1))
+        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+
+
+class LinkAttractor(nn.Module):
+    r"""Pull one link's position toward another link's believed position: ``f_i = k (p_j − p_i)``.
+
+    For interactions inside one extrinsic unit, e.g. one's hand toward the believed elbow of another agent
+    modelled as a parallel pathway (``fig:others_body``). The target link is taken as given (detached), like
+    an obstacle in :class:`Repulsion`: the intention moves the self, not the belief about the other.
+
+    Args:
+        link, target: the pulled link and the link it is pulled to; gain: ``k``;
+        entity, target_entity: their entities.
+    """
+
+    def __init__(self, link: int, target: int, gain: float = 1.0, entity: int = 0, target_entity: int = 0):
+        super().__init__()
+        self.link, self.target, self.gain, self.entity, self.target_entity = link, target, gain, entity, target_entity
+
+    def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
+        pull = self.gain * (x[:, self.target_entity, self.target, :2].detach() - x[:, self.entity, self.link, :2])
+        out = torch.zeros_like(x)
+        index = torch.tensor([self.link], device=x.device)
+        ent = out[:, self.entity].index_add(1, index, torch.cat([pull, torch.zeros_like(pull)], -1)[:, None])
         return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
 
 

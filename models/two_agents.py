@@ -1,0 +1,237 @@
+"""``two_agents``: two arms with conflicting goals, each modelling the other in its own frame (``fig:frames_objects``).
+
+Agent ``a`` (5-DoF) wants its hand on the elbow of agent ``b`` (3-DoF); ``b`` wants its hand on ``a``'s hand.
+Each agent's generative model is one IE hierarchy over a forest of links in its own body-centred frame:
+its own chain (proprioception and vision), a "mount" link from its base to the other's base, and the
+other's chain hanging from it (``fig:others_body``: a parallel pathway inferred from exteroception only,
+the observed positions of the other's links). The goal is a :class:`~pcaif.hierarchy.LinkAttractor` from
+one's hand to the believed link of the other. The two agents share only the world: an
+:class:`~pcaif.AgentGroup` steps both, each through its own view of the plant's observations, and each
+moves its own joints of one :class:`~pcaif.ArmWorld` holding both arms (the plant's mount joint is never
+driven). ``min_dist_a``/``min_dist_b``: the closest each hand came to its goal over the run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+
+from pcaif import Agent, AgentGroup, ArmWorld, Likelihood, Precision, Sensor, SensorMap, register_task
+from pcaif.config import ConfigError
+from pcaif.hierarchy import LinkAttractor, PlanarIE, SumDynamics, ie_units
+from pcaif.kinematics import BodySpec
+
+from ._common import ArmTaskConfig, Task, proprio_pathway, save_figure, subplots
+
+
+@dataclasses.dataclass
+class TwoAgentsConfig(ArmTaskConfig):
+    """Attributes:
+    lengths_a, init_a_deg, lengths_b, init_b_deg: the two chains (b's angles in the world frame).
+    base_b: where ``b``'s base is (``a``'s is the origin).
+    goal_link_b: the link of ``b`` whose end ``a`` reaches (0: ``b``'s elbow); ``b`` reaches ``a``'s hand.
+    pi_extrinsic, pi_vision, pi_vision_other, pi_dynamics, pi_dynamics_free, pi_dynamics_orientation,
+    attractor_gain, length_unit: as in the IE arms (``models/_ie.py``); ``pi_vision_other`` weighs the
+    observed positions of the other agent's links (and of its base).
+    """
+
+    steps: int = 600
+    lengths_a: list[float] = dataclasses.field(default_factory=lambda: [50.0, 50.0, 50.0, 40.0, 30.0])
+    init_a_deg: list[float] = dataclasses.field(default_factory=lambda: [60.0, 20.0, 20.0, 10.0, 10.0])
+    lengths_b: list[float] = dataclasses.field(default_factory=lambda: [100.0, 80.0, 60.0])
+    init_b_deg: list[float] = dataclasses.field(default_factory=lambda: [120.0, 20.0, 20.0])
+    base_b: list[float] = dataclasses.field(default_factory=lambda: [280.0, 0.0])
+    goal_link_b: int = 0
+    pi_proprio: float = 0.3
+    pi_proprio_vel: float = 0.15
+    dt_action: float = 1.7
+    pi_extrinsic: float = 0.75
+    pi_vision: float = 0.4
+    pi_vision_other: float = 1.0
+    pi_dynamics: float = 1.6
+    pi_dynamics_free: float = 0.1
+    pi_dynamics_orientation: float = 0.2
+    attractor_gain: float = 0.35
+    length_unit: float = 60.0
+
+    def validate(self) -> None:
+        super().validate()
+        self.require_length(len(self.lengths_a), "init_a_deg")
+        self.require_length(len(self.lengths_b), "init_b_deg")
+        self.require_length(2, "base_b")
+        self.require_positive(
+            "pi_extrinsic",
+            "pi_vision",
+            "pi_vision_other",
+            "pi_dynamics",
+            "pi_dynamics_free",
+            "pi_dynamics_orientation",
+            "length_unit",
+        )
+        if not 0 <= self.goal_link_b < len(self.lengths_b):
+            raise ConfigError(f"goal_link_b: {self.goal_link_b} is not a link of b's {len(self.lengths_b)}-link chain")
+        if math.hypot(*self.base_b) == 0:
+            raise ConfigError("base_b: the two bases must differ")
+
+    def world(self) -> BodySpec:
+        """Both arms in one tree (world frame): a's links, the mount (origin → b's base), b's links."""
+        mount = math.degrees(math.atan2(self.base_b[1], self.base_b[0]))
+        return BodySpec(
+            forest(
+                self.lengths_a,
+                self.init_a_deg,
+                math.hypot(*self.base_b),
+                mount,
+                self.lengths_b,
+                [a - mount for a in self.init_b_deg],
+            )
+        )
+
+
+def forest(own, own_deg, mount_length, mount_deg, other, other_deg) -> list[dict]:
+    """Links of one agent's model: its chain, a mount link to the other's base, the other's chain on it."""
+    n = len(own)
+    links = [{"name": f"own{j}", "parent": j - 1, "length": own[j], "init_deg": own_deg[j]} for j in range(n)]
+    links.append({"name": "mount", "parent": -1, "length": mount_length, "init_deg": mount_deg})
+    links += [{"name": f"other{j}", "parent": n + j, "length": other[j], "init_deg": other_deg[j]} for j in range(len(other))]
+    return links
+
+
+def build_member(cfg: TwoAgentsConfig, prefix: str, own, own_abs_deg, other, other_abs_deg, base, goal: int) -> Agent:
+    """One agent's IE model of itself and of the other, in its frame (base at ``base``, axes of the world).
+
+    ``own_abs_deg``/``other_abs_deg``: the chains' joint angles with the first one in the world's axes;
+    ``goal``: the other's link whose end the own hand reaches.
+    """
+    other_base = torch.tensor(cfg.base_b if prefix == "a" else [0.0, 0.0])
+    delta = other_base - torch.tensor(base)
+    mount = math.degrees(math.atan2(float(delta[1]), float(delta[0])))
+    # angles are relative to the parent link, so only the first angle of the other's chain changes frame
+    other_deg = [other_abs_deg[0] - mount] + list(other_abs_deg[1:])
+    body = BodySpec(forest(own, own_abs_deg, float(delta.norm()), mount, other, other_deg))
+    scale, n, links = cfg.length_unit, len(own), len(body)
+    ie = PlanarIE(
+        BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]),
+        base=(base[0] / scale, base[1] / scale, 0.0),
+    )
+    names = (f"{prefix}_intrinsic", f"{prefix}_extrinsic")
+    proprio, proprio_sensor, action_map = proprio_pathway(cfg, names[0], n)
+    pi_vision = torch.full((1, links, 1), cfg.pi_vision_other)
+    pi_vision[:, :n] = cfg.pi_vision
+    vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(pi_vision, name=f"{names[1]}/vision"), linear=True)
+    pi_dyn = torch.full((1, 1, links, 4), cfg.pi_dynamics_free)
+    pi_dyn[..., 2:] = cfg.pi_dynamics_orientation
+    pi_dyn[0, 0, n - 1, :2] = cfg.pi_dynamics
+    unit_i, unit_e = ie_units(
+        ie,
+        torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),
+        Precision(cfg.pi_extrinsic, name=f"{names[1]}/ie"),
+        names=names,
+        link_orders=2,
+        intrinsic={"likelihoods": {"proprio": proprio}},
+        extrinsic={
+            "likelihoods": {"vision": vision},
+            "dynamics": SumDynamics([LinkAttractor(n - 1, n + 1 + goal, cfg.attractor_gain)]),
+            "dynamics_precision": Precision(pi_dyn, name=f"{names[1]}/dynamics"),
+        },
+        batch_size=cfg.batch_size,
+    )
+    # the proprioceptive likelihood reads the own joints only: the first n angles of the forest
+    proprio.g = lambda x, v, n=n: x[:, 0, :n]
+    sensors = SensorMap([proprio_sensor, Sensor("ends", names[1], "vision", scale=1 / scale)])
+    return Agent([unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+
+
+@register_task
+class TwoAgentsTask(Task):
+    name = "two_agents"
+    summary = "5-DoF and 3-DoF IE arms with conflicting goals, each modelling the other (fig:frames_objects)"
+    config_cls = TwoAgentsConfig
+
+    @property
+    def extent(self) -> float:
+        cfg = self.cfg
+        return 1.05 * max(sum(cfg.lengths_a), sum(cfg.lengths_b) + math.hypot(*cfg.base_b)) * 0.75
+
+    def build(self):
+        cfg = self.cfg
+        na, nb = len(cfg.lengths_a), len(cfg.lengths_b)
+        agent_a = build_member(
+            cfg, "a", cfg.lengths_a, cfg.init_a_deg, cfg.lengths_b, cfg.init_b_deg, [0.0, 0.0], cfg.goal_link_b
+        )
+        agent_b = build_member(cfg, "b", cfg.lengths_b, cfg.init_b_deg, cfg.lengths_a, cfg.init_a_deg, cfg.base_b, na - 1)
+        a_joints, b_joints = list(range(na)), list(range(na + 1, na + 1 + nb))
+
+        def view_a(obs):
+            return {
+                "joint_angles": obs["joint_angles"][:, :na],
+                "joint_velocities": obs["joint_velocities"][:, :na],
+                "ends": obs["ends"],
+            }
+
+        def view_b(obs):
+            ends = torch.cat([obs["ends"][:, na + 1 :], obs["joints"][:, :1], obs["ends"][:, :na]], dim=1)
+            sel = slice(na + 1, na + 1 + nb)
+            return {
+                "joint_angles": obs["joint_angles"][:, sel],
+                "joint_velocities": obs["joint_velocities"][:, sel],
+                "ends": ends,
+            }
+
+        group = AgentGroup({"a": (agent_a, view_a, a_joints), "b": (agent_b, view_b, b_joints)}, action_dim=na + 1 + nb)
+        plant = ArmWorld.from_body(cfg.world(), dt=cfg.dt, batch_size=cfg.batch_size, device=cfg.device)
+        return group, plant
+
+    def _distances(self, ends: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        na = len(self.cfg.lengths_a)
+        hand_a, hand_b, goal_a = ends[..., na - 1, :], ends[..., -1, :], ends[..., na + 1 + self.cfg.goal_link_b, :]
+        return (hand_a - goal_a).norm(dim=-1), (hand_b - hand_a).norm(dim=-1)
+
+    def step_metrics(self, t, out, obs, info):
+        dist_a, dist_b = self._distances(info["ends"])
+        return {"dist_a": dist_a, "dist_b": dist_b}
+
+    def other_belief_error(self, data, prefix: str) -> float:
+        """Mean over the run of the distance between one agent's belief of the other's link ends and the real ones."""
+        cfg, na = self.cfg, len(self.cfg.lengths_a)
+        n_own = na if prefix == "a" else len(cfg.lengths_b)
+        belief = data[f"mu_x/{prefix}_extrinsic"][:, :, 0, 0, n_own + 1 :, :2] * cfg.length_unit
+        real = data["info/ends"][:, :, na + 1 :] if prefix == "a" else data["info/ends"][:, :, :na]
+        return float((belief - real).norm(dim=-1).mean())
+
+    def metrics(self, data):
+        dist_a, dist_b = self._distances(data["info/ends"])  # (T, B)
+        return {
+            "belief_of_other_error_a": self.other_belief_error(data, "a"),
+            "belief_of_other_error_b": self.other_belief_error(data, "b"),
+            "min_dist_a": float(dist_a.min(0).values.mean()),
+            "min_dist_b": float(dist_b.min(0).values.mean()),
+            "final_dist_a": float(dist_a[-1].mean()),
+            "final_dist_b": float(dist_b[-1].mean()),
+        }
+
+    def scene(self, data, t):
+        na = len(self.cfg.lengths_a)
+        joints = data["info/joints"][t, 0]
+        parents = torch.tensor(self.cfg.world().parents) + 1
+        arms = []
+        for j, p in enumerate(parents.tolist()):
+            if j == na:
+                continue  # the mount is not a body part
+            colour = "tab:red" if j < na else "tab:blue"
+            arms.append((torch.stack([joints[p], joints[j + 1]]), {"color": colour, "lw": 2}))
+        return {"arms": arms, "objects": [], "text": f"t={t}"}
+
+    def plot(self, data, out_dir):
+        dist_a, dist_b = self._distances(data["info/ends"][:, 0])
+        fig, ax = subplots(1, figsize=(7, 3.5))
+        ax.plot(dist_a, label="a: |hand − b's elbow|")
+        ax.plot(dist_b, label="b: |hand − a's hand|")
+        ax.set_xlabel("step")
+        ax.legend(fontsize=7)
+        return [save_figure(fig, out_dir, "two_agents.png")]
+
+
+__all__ = ["AgentGroup", "TwoAgentsConfig", "TwoAgentsTask", "build_member", "forest"]
