@@ -14,19 +14,20 @@ from pcaif import register_task
 from ._ie import IEArmConfig, ReachTargetsTask
 
 
-def _link(name, parent, length, init_deg, limits_deg):
+def link(name: str, parent, length: float, init_deg: float, limits_deg: list[float]) -> dict:
+    """One link of a body spec (``pcaif.kinematics.LinkSpec`` fields), as a config entry."""
     return {"name": name, "parent": parent, "length": length, "init_deg": init_deg, "limits_deg": limits_deg}
 
 
 DEEP_ARM = [
-    _link("shoulder", -1, 100.0, 60.0, [-90.0, 180.0]),
-    _link("elbow", "shoulder", 90.0, 30.0, [-10.0, 150.0]),
-    _link("wrist", "elbow", 60.0, 0.0, [-60.0, 60.0]),
-    _link("palm", "wrist", 40.0, 0.0, [-45.0, 45.0]),
-    _link("index1", "palm", 30.0, 30.0, [-20.0, 90.0]),
-    _link("index2", "index1", 25.0, 0.0, [0.0, 90.0]),
-    _link("thumb1", "palm", 30.0, -30.0, [-90.0, 20.0]),
-    _link("thumb2", "thumb1", 25.0, 0.0, [-90.0, 0.0]),
+    link("shoulder", -1, 100.0, 60.0, [-90.0, 180.0]),
+    link("elbow", "shoulder", 90.0, 30.0, [-10.0, 150.0]),
+    link("wrist", "elbow", 60.0, 0.0, [-60.0, 60.0]),
+    link("palm", "wrist", 40.0, 0.0, [-45.0, 45.0]),
+    link("index1", "palm", 30.0, 30.0, [-20.0, 90.0]),
+    link("index2", "index1", 25.0, 0.0, [0.0, 90.0]),
+    link("thumb1", "palm", 30.0, -30.0, [-90.0, 20.0]),
+    link("thumb2", "thumb1", 25.0, 0.0, [-90.0, 0.0]),
 ]
 
 
@@ -34,7 +35,7 @@ DEEP_ARM = [
 class DeepReachConfig(IEArmConfig):
     steps: int = 800
     length_unit: float = 80.0  # 70 is as good, 60 oscillates, the mean link length (52) diverges
-    links: list[dict] = dataclasses.field(default_factory=lambda: [dict(link) for link in DEEP_ARM])
+    links: list[dict] = dataclasses.field(default_factory=lambda: [dict(spec) for spec in DEEP_ARM])
     targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [220.0, 120.0], "link": "index2"}])
 
 
@@ -45,4 +46,4 @@ class DeepReachTask(ReachTargetsTask):
     config_cls = DeepReachConfig
 
 
-__all__ = ["DEEP_ARM", "DeepReachConfig", "DeepReachTask"]
+__all__ = ["DEEP_ARM", "DeepReachConfig", "DeepReachTask", "link"]

@@ -44,7 +44,7 @@ from pcaif import Agent, Likelihood, Precision, Sensor, SensorMap, Unit, registe
 from pcaif.config import ConfigError
 from pcaif.core.errors import check_tensor
 from pcaif.hierarchy import PerspectiveProjection
-from pcaif.plants import Observation
+from pcaif.plants.base import Observation, add_noise
 
 from ._common import ArmTaskConfig, Task, first_step_within, proprio_noise, proprio_pathway, save_figure
 
@@ -197,13 +197,7 @@ class BinocularEyes:
             "image": image,
             "target": self.targets,
         }
-        obs = dict(info)
-        for key, std in self.noise.items():
-            if key not in obs:
-                raise ValueError(f"eyes: noise for unknown observation '{key}' (observations: {sorted(obs)})")
-            obs[key] = obs[key] + std * torch.randn(
-                obs[key].shape, generator=self.generator, dtype=image.dtype, device=image.device
-            )
+        obs = add_noise(info, self.noise, self.generator, "eyes")
         self.last_observation = obs
         return obs, info
 

@@ -9,7 +9,7 @@ import torch
 
 from ..core.errors import check_tensor
 from ..kinematics.tree import BodySpec, LinkSpec, tree_forward_kinematics
-from .base import Observation
+from .base import Observation, add_noise
 from .objects import MovingObjects, ObjectSpec
 
 __all__ = ["ArmWorld"]
@@ -120,13 +120,7 @@ class ArmWorld:
             info[spec.name] = pos
             info[f"{spec.name}_angle"] = self.objects.phase[:, i : i + 1]
             info[f"touch_{spec.name}"] = ((hand - pos).norm(dim=-1, keepdim=True) < self.touch_radius).to(hand.dtype)
-        obs = dict(info)
-        for key, std in self.noise.items():
-            if key not in obs:
-                raise ValueError(f"arm: noise for unknown observation '{key}' (observations: {sorted(obs)})")
-            obs[key] = obs[key] + std * torch.randn(
-                obs[key].shape, generator=self.generator, dtype=hand.dtype, device=hand.device
-            )
+        obs = add_noise(info, self.noise, self.generator, "arm")
         self.last_observation = obs
         return obs, info
 

@@ -6,7 +6,7 @@ from typing import Protocol, runtime_checkable
 
 import torch
 
-__all__ = ["Plant", "Observation"]
+__all__ = ["Plant", "Observation", "add_noise"]
 
 Observation = dict[str, torch.Tensor]
 
@@ -31,3 +31,14 @@ class Plant(Protocol):
     def state_dict(self) -> dict: ...
 
     def load_state_dict(self, state: dict) -> None: ...
+
+
+def add_noise(info: Observation, noise: dict[str, float], generator: torch.Generator, plant: str) -> Observation:
+    """The observations: ``info`` with seeded Gaussian noise of std ``noise[key]`` added to each named key."""
+    obs = dict(info)
+    for key, std in noise.items():
+        if key not in obs:
+            raise ValueError(f"{plant}: noise for unknown observation '{key}' (observations: {sorted(obs)})")
+        value = obs[key]
+        obs[key] = value + std * torch.randn(value.shape, generator=generator, dtype=value.dtype, device=value.device)
+    return obs
