@@ -177,3 +177,15 @@ def test_agent_group_drives_each_members_joints_only():
         AgentGroup({"a": (a, lambda o: o, range(5)), "c": (a, lambda o: o, range(5))}, action_dim=9)
     with pytest.raises(ValueError, match="member 'b' drives 4 joints but its action map has size 3"):
         AgentGroup({"b": (b, lambda o: o, [0, 1, 2, 3])}, action_dim=9)
+
+
+def test_agent_group_checkpoint_resumes_exactly():
+    """A group's state dict holds every member's beliefs and actions: a fresh group loaded from it steps alike."""
+    job = get_task("two_agents")(resolve_config("two_agents", {"steps": 5}))
+    group, plant = job.build()
+    obs = plant.reset(0)
+    for _ in range(4):
+        obs, _ = plant.step(group.step(obs).action)
+    fresh, _ = job.build()
+    fresh.load_state_dict(group.state_dict())
+    torch.testing.assert_close(fresh.step(obs).action, group.step(obs).action, rtol=0, atol=0)
