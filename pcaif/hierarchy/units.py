@@ -25,6 +25,16 @@ __all__ = [
 ]
 
 
+def position_force(x: torch.Tensor, entity: int, force: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
+    """Extrinsic dynamics that act on link positions only: zeros shaped like ``x (B, E, L, 4)``, with
+    ``force (B, n, 2)`` added to the positions of ``links (n,)`` of ``entity`` (summed where a link repeats),
+    or ``force (B, L, 2)`` on every link when ``links`` is ``None``. Written without in-place ops, so that
+    ``torch.func.jvp`` can differentiate it."""
+    force = torch.cat([force, torch.zeros_like(force)], dim=-1)
+    ent = force if links is None else torch.zeros_like(x[:, entity]).index_add(1, links, force)
+    return torch.cat([torch.zeros_like(x[:, :entity]), ent.unsqueeze(1), torch.zeros_like(x[:, entity + 1 :])], dim=1)
+
+
 class IELink(nn.Module):
     """The extrinsic unit's prior: ``ηₓ,e = T(μ_i)ᵀ μ_e[parents]``, computed from both units' beliefs.
 
@@ -117,9 +127,7 @@ class ExtrinsicAttractor(nn.Module):
             pull = pull * (self.max_speed / speed.clamp_min(self.max_speed))
         if v.shape[1] > 1:
             pull = pull + v[:, 1].index_select(1, self.causes)
-        out = torch.zeros_like(x)
-        ent = out[:, self.entity].index_add(1, self.links, torch.cat([pull, torch.zeros_like(pull)], dim=-1))
-        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+        return position_force(x, self.entity, pull, self.links)
 
 
 class LinkAttractor(nn.Module):
@@ -136,14 +144,12 @@ class LinkAttractor(nn.Module):
 
     def __init__(self, link: int, target: int, gain: float = 1.0, entity: int = 0, target_entity: int = 0):
         super().__init__()
+        self.register_buffer("index", torch.tensor([link]))
         self.link, self.target, self.gain, self.entity, self.target_entity = link, target, gain, entity, target_entity
 
     def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
         pull = self.gain * (x[:, self.target_entity, self.target, :2].detach() - x[:, self.entity, self.link, :2])
-        out = torch.zeros_like(x)
-        index = torch.tensor([self.link], device=x.device)
-        ent = out[:, self.entity].index_add(1, index, torch.cat([pull, torch.zeros_like(pull)], -1)[:, None])
-        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+        return position_force(x, self.entity, pull[:, None], self.index)
 
 
 class Repulsion(nn.Module):
@@ -192,9 +198,7 @@ class Repulsion(nn.Module):
         parents = self.parent_index - 1
         has_parent = parents >= 0
         push = push.index_add(1, parents[has_parent], mid[:, has_parent])
-        out = torch.zeros_like(x)
-        ent = torch.cat([push, torch.zeros_like(push)], dim=-1)
-        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+        return position_force(x, self.entity, push)
 
 
 class OrientationHold(nn.Module):
@@ -257,6 +261,7 @@ class _PathAttractor(nn.Module):
         super().__init__()
         if gain < 0:
             raise ValueError(f"path attractor: gain must be >= 0, got {gain}")
+        self.register_buffer("index", torch.tensor([link]))
         self.link, self.speed, self.gain, self.entity = link, speed, gain, entity
 
     def closest_and_tangent(self, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -266,11 +271,7 @@ class _PathAttractor(nn.Module):
         p = x[:, self.entity, self.link, :2]  # (B, 2)
         closest, tangent = self.closest_and_tangent(p)
         f = self.speed * tangent + self.gain * (closest - p)
-        out = torch.zeros_like(x)
-        ent = out[:, self.entity].index_add(
-            1, torch.tensor([self.link], device=x.device), torch.cat([f, torch.zeros_like(f)], -1)[:, None]
-        )
-        return torch.cat([out[:, : self.entity], ent.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
+        return position_force(x, self.entity, f[:, None], self.index)
 
 
 class LineAttractor(_PathAttractor):
