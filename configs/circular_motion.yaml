@@ -1,3 +1,2 @@
 # fig:example_circular (bottom): the hand goes once around a circle of radius 80 (1 unit a step)
-path: circle
 steps: 500

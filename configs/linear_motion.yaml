@@ -1,3 +1,2 @@
 # fig:example_circular (top): the hand moves right along a straight line at 1 unit a step
-path: line
 steps: 300

@@ -271,9 +271,13 @@ class IEArmTask(Task):
         body = self.cfg.body()  # the longest path from the base to a link's end
         return 1.05 * float((body.ancestors.double() @ torch.tensor(body.lengths, dtype=torch.float64)).max())
 
+    def model_parts(self, cfg: IEArmConfig) -> dict:
+        """Extra pieces of the agent's model, as keyword arguments of :func:`build_ie_arm` (default none)."""
+        return {}
+
     def build(self):
         self.arm_cfg = self.arm_config()
-        agent, plant, self.target_links = build_ie_arm(self.arm_cfg)
+        agent, plant, self.target_links = build_ie_arm(self.arm_cfg, **self.model_parts(self.arm_cfg))
         return agent, plant
 
     def scene(self, data, t):

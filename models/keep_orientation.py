@@ -17,7 +17,7 @@ from pcaif import Precision, Prior, register_task
 from pcaif.hierarchy import OrientationHold
 
 from ._common import save_figure, subplots
-from ._ie import IEArmConfig, ReachTargetsTask, build_ie_arm
+from ._ie import IEArmConfig, ReachTargetsTask
 
 
 @dataclasses.dataclass
@@ -57,14 +57,11 @@ class KeepOrientationTask(ReachTargetsTask):
     summary = "4-DoF IE arm: reach a ball while the hand keeps its orientation (fig:example_maintain)"
     config_cls = KeepOrientationConfig
 
-    def build(self):
-        cfg = self.arm_cfg = self.cfg
+    def model_parts(self, cfg):
         links = len(cfg.body())
         hold = OrientationHold(cfg.body().ancestors, [links - 1], [cfg.hand_orientation()])
         pi = torch.tensor([cfg.pi_hold, cfg.pi_hold_vel]).view(2, 1, 1)
-        prior = Prior(Precision(pi, name="intrinsic/hold"), mean=hold)
-        agent, plant, self.target_links = build_ie_arm(cfg, intrinsic_prior=prior)
-        return agent, plant
+        return {"intrinsic_prior": Prior(Precision(pi, name="intrinsic/hold"), mean=hold)}
 
     def metrics(self, data):
         out = super().metrics(data)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import ClassVar
 
 import torch
 
@@ -23,20 +24,19 @@ from pcaif.hierarchy import CircleAttractor, LineAttractor
 from pcaif.kinematics import tree_forward_kinematics
 
 from ._common import save_figure, subplots
-from ._ie import IEArmConfig, IEArmTask, build_ie_arm
-
-PATHS = ("line", "circle")
+from ._ie import IEArmConfig, IEArmTask
 
 
 @dataclasses.dataclass
 class PathMotionConfig(IEArmConfig):
     """Attributes:
-    path: ``line`` or ``circle``; direction_deg: the line's heading, or where the circle's centre lies
+    path: ``line`` or ``circle``, fixed by the task (a class attribute, not a setting); direction_deg: the
+    line's heading, or where the circle's centre lies
     from the start; radius: the circle's (plant units); clockwise: the circle's sense.
     path_speed: speed along the path (plant units per step); path_gain: ``k`` back onto the path.
     """
 
-    path: str = "line"
+    path: ClassVar[str] = "line"
     steps: int = 300
     length_unit: float = 150.0
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [30.0, 60.0, 60.0, 30.0])
@@ -48,8 +48,6 @@ class PathMotionConfig(IEArmConfig):
 
     def validate(self) -> None:
         super().validate()
-        if self.path not in PATHS:
-            raise ConfigError(f"path must be one of {PATHS}, got '{self.path}'")
         self.require_positive("radius", "path_speed")
         if self.path_gain < 0:
             raise ConfigError(f"path_gain must be >= 0, got {self.path_gain}")
@@ -87,15 +85,8 @@ class PathMotionConfig(IEArmConfig):
 
 class PathMotionTask(IEArmTask):
     config_cls = PathMotionConfig
-    path = "line"
 
-    def __init__(self, cfg):
-        if cfg.path != self.path:
-            raise ConfigError(f"task {self.name} follows a {self.path}, got path '{cfg.path}'")
-        super().__init__(cfg)
-
-    def build(self):
-        cfg = self.arm_cfg = self.cfg
+    def model_parts(self, cfg):
         scale, hand = cfg.unit_length(), len(cfg.body()) - 1
         speed = cfg.path_speed / (scale * cfg.dt)  # model units per unit time
         if cfg.path == "line":
@@ -104,8 +95,7 @@ class PathMotionTask(IEArmTask):
             attractor = CircleAttractor(
                 hand, (cfg.centre() / scale).tolist(), cfg.radius / scale, speed, cfg.path_gain, cfg.clockwise
             )
-        agent, plant, self.target_links = build_ie_arm(cfg, paths=[attractor])
-        return agent, plant
+        return {"paths": [attractor]}
 
     def step_metrics(self, t, out, obs, info):
         return {"path_error": self.cfg.path_error(info["ends"][:, -1])}
@@ -143,12 +133,11 @@ class PathMotionTask(IEArmTask):
 class LinearMotionTask(PathMotionTask):
     name = "linear_motion"
     summary = "4-DoF IE arm: the hand moves along a straight line (first-order extrinsic attractor, fig:example_circular)"
-    path = "line"
 
 
 @dataclasses.dataclass
 class CircularMotionConfig(PathMotionConfig):
-    path: str = "circle"
+    path: ClassVar[str] = "circle"
     steps: int = 500
     direction_deg: float = 0.0
 
@@ -158,7 +147,6 @@ class CircularMotionTask(PathMotionTask):
     name = "circular_motion"
     summary = "4-DoF IE arm: the hand moves around a circle (first-order extrinsic attractor, fig:example_circular)"
     config_cls = CircularMotionConfig
-    path = "circle"
 
 
 __all__ = ["CircularMotionConfig", "CircularMotionTask", "LinearMotionTask", "PathMotionConfig", "PathMotionTask"]

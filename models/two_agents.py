@@ -99,14 +99,13 @@ def forest(own, own_deg, mount_length, mount_deg, other, other_deg) -> list[dict
     return links
 
 
-def build_member(cfg: TwoAgentsConfig, prefix: str, own, own_abs_deg, other, other_abs_deg, base, goal: int) -> Agent:
+def build_member(cfg: TwoAgentsConfig, prefix: str, own, own_abs_deg, other, other_abs_deg, base, other_base, goal: int) -> Agent:
     """One agent's IE model of itself and of the other, in its frame (base at ``base``, axes of the world).
 
     ``own_abs_deg``/``other_abs_deg``: the chains' joint angles with the first one in the world's axes;
-    ``goal``: the other's link whose end the own hand reaches.
+    ``other_base``: where the other's base is; ``goal``: the other's link whose end the own hand reaches.
     """
-    other_base = torch.tensor(cfg.base_b if prefix == "a" else [0.0, 0.0])
-    delta = other_base - torch.tensor(base)
+    delta = torch.tensor(other_base) - torch.tensor(base)
     mount = math.degrees(math.atan2(float(delta[1]), float(delta[0])))
     # angles are relative to the parent link, so only the first angle of the other's chain changes frame
     other_deg = [other_abs_deg[0] - mount] + list(other_abs_deg[1:])
@@ -158,10 +157,11 @@ class TwoAgentsTask(Task):
     def build(self):
         cfg = self.cfg
         na, nb = len(cfg.lengths_a), len(cfg.lengths_b)
+        origin = [0.0, 0.0]
         agent_a = build_member(
-            cfg, "a", cfg.lengths_a, cfg.init_a_deg, cfg.lengths_b, cfg.init_b_deg, [0.0, 0.0], cfg.goal_link_b
+            cfg, "a", cfg.lengths_a, cfg.init_a_deg, cfg.lengths_b, cfg.init_b_deg, origin, cfg.base_b, cfg.goal_link_b
         )
-        agent_b = build_member(cfg, "b", cfg.lengths_b, cfg.init_b_deg, cfg.lengths_a, cfg.init_a_deg, cfg.base_b, na - 1)
+        agent_b = build_member(cfg, "b", cfg.lengths_b, cfg.init_b_deg, cfg.lengths_a, cfg.init_a_deg, cfg.base_b, origin, na - 1)
         a_joints, b_joints = list(range(na)), list(range(na + 1, na + 1 + nb))
 
         def view_a(obs):
@@ -193,19 +193,18 @@ class TwoAgentsTask(Task):
         dist_a, dist_b = self._distances(info["ends"])
         return {"dist_a": dist_a, "dist_b": dist_b}
 
-    def other_belief_error(self, data, prefix: str) -> float:
-        """Mean over the run of the distance between one agent's belief of the other's link ends and the real ones."""
-        cfg, na = self.cfg, len(self.cfg.lengths_a)
-        n_own = na if prefix == "a" else len(cfg.lengths_b)
-        belief = data[f"mu_x/{prefix}_extrinsic"][:, :, 0, 0, n_own + 1 :, :2] * cfg.length_unit
-        real = data["info/ends"][:, :, na + 1 :] if prefix == "a" else data["info/ends"][:, :, :na]
+    def other_belief_error(self, data, prefix: str, n_own: int, real: torch.Tensor) -> float:
+        """Mean over the run of the distance between agent ``prefix``'s belief of the other's link ends (after its
+        ``n_own`` links and the mount) and the real ones ``real (T, B, L_other, 2)``."""
+        belief = data[f"mu_x/{prefix}_extrinsic"][:, :, 0, 0, n_own + 1 :, :2] * self.cfg.length_unit
         return float((belief - real).norm(dim=-1).mean())
 
     def metrics(self, data):
-        dist_a, dist_b = self._distances(data["info/ends"])  # (T, B)
+        ends, na, nb = data["info/ends"], len(self.cfg.lengths_a), len(self.cfg.lengths_b)
+        dist_a, dist_b = self._distances(ends)  # (T, B)
         return {
-            "belief_of_other_error_a": self.other_belief_error(data, "a"),
-            "belief_of_other_error_b": self.other_belief_error(data, "b"),
+            "belief_of_other_error_a": self.other_belief_error(data, "a", na, ends[:, :, na + 1 :]),
+            "belief_of_other_error_b": self.other_belief_error(data, "b", nb, ends[:, :, :na]),
             "min_dist_a": float(dist_a.min(0).values.mean()),
             "min_dist_b": float(dist_b.min(0).values.mean()),
             "final_dist_a": float(dist_a[-1].mean()),
