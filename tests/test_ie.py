@@ -4,7 +4,10 @@
   ``ε = x_e − Tᵀ x_parent`` (the gradients after ``eq:kin_lkh``), with ``∂T/∂θ`` derived by hand;
 * consistent extrinsic frames equal trigonometric forward kinematics of chains and trees;
 * the level-parallel energy of a tree equals a loop over links;
-* invalid bodies are rejected with the offending link named.
+* invalid bodies are rejected with the offending link named;
+* learnable full weights ``Tᵀ = W₀ + cos θ W_c + sin θ W_s`` start at the roto-translation, can express
+  a joint offset exactly (``R(θ + δ)`` by the angle-sum identities), and are differentiated correctly
+  (finite differences).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import torch
 from pcaif import planar_forward_kinematics
 from pcaif.hierarchy import PlanarIE
 from pcaif.kinematics import BodySpec, LinkSpec, chain, tree_forward_kinematics
-from tests.common import EXACT, assert_close
+from tests.common import EXACT, GRADCHECK, assert_close
 
 D64 = torch.float64
 
@@ -74,6 +77,49 @@ def test_matrices_and_transform_agree():
     theta = torch.randn(4, 1, 3, generator=g, dtype=D64)
     parents = torch.randn(4, 1, 3, 4, generator=g, dtype=D64)
     assert_close(ie.transform(theta, parents), torch.einsum("...ij,...i->...j", ie.matrices(theta), parents), EXACT)
+
+
+def test_learnable_weights_start_at_the_roto_translation():
+    g = torch.Generator().manual_seed(11)
+    body = random_tree(5, g)
+    fixed, learned = PlanarIE(body).to(D64), PlanarIE(body, learnable_weights=True).to(D64)
+    assert [name for name, _ in learned.named_parameters()] == ["weights"]
+    theta = torch.randn(3, 2, 5, generator=g, dtype=D64)
+    parents = torch.randn(3, 2, 5, 4, generator=g, dtype=D64)
+    assert_close(learned.transform(theta, parents), fixed.transform(theta, parents), EXACT)
+    assert_close(learned.matrices(theta), fixed.matrices(theta), EXACT)
+    with pytest.raises(ValueError, match="exclude each other"):
+        PlanarIE(body, learnable_lengths=True, learnable_weights=True)
+
+
+def test_weights_express_a_joint_offset_exactly():
+    """cos(θ+δ) = cos θ cos δ − sin θ sin δ, sin(θ+δ) = sin θ cos δ + cos θ sin δ: mixing W_c and W_s by δ."""
+    g = torch.Generator().manual_seed(12)
+    body = chain([1.0, 0.7, 1.3])
+    offsets = torch.tensor([0.3, -0.5, 1.1], dtype=D64)
+    ie = PlanarIE(body, learnable_weights=True).to(D64)
+    with torch.no_grad():
+        w0, wc, ws = ie.weights.unbind(1)
+        c, s = torch.cos(offsets)[:, None, None], torch.sin(offsets)[:, None, None]
+        ie.weights.copy_(torch.stack([w0, c * wc + s * ws, c * ws - s * wc], 1))
+    theta = torch.randn(6, 1, 3, generator=g, dtype=D64)
+    _, ends = tree_forward_kinematics(theta + offsets, torch.tensor(body.lengths, dtype=D64), body.ancestors.to(D64))
+    assert_close(ie.chain_from_angles(theta)[..., :2], ends, EXACT)
+
+
+def test_weight_gradients_match_finite_differences():
+    g = torch.Generator().manual_seed(13)
+    ie = PlanarIE(random_tree(4, g), learnable_weights=True).to(D64)
+    with torch.no_grad():
+        ie.weights.add_(0.1 * torch.randn(ie.weights.shape, generator=g, dtype=D64))  # away from the structured start
+    theta = torch.randn(2, 1, 4, generator=g, dtype=D64, requires_grad=True)
+    x_e = torch.randn(2, 1, 4, 4, generator=g, dtype=D64, requires_grad=True)
+
+    def energy(weights, theta, x_e):
+        return 0.5 * (x_e - torch.func.functional_call(ie, {"weights": weights}, (theta, x_e))).square().sum()
+
+    weights = ie.weights.detach().clone().requires_grad_()
+    assert torch.autograd.gradcheck(energy, (weights, theta, x_e), **GRADCHECK)
 
 
 def test_chain_frames_equal_trigonometric_forward_kinematics():

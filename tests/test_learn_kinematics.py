@@ -1,6 +1,6 @@
 """Learning limb lengths from data (issue table: ``length_error_rel_max`` < 0.01 from 2 000 samples).
 
-Oracle: the generating lengths of the dataset.
+Oracles: the generating lengths of the dataset, and its noise-free forward kinematics on fresh samples.
 """
 
 from __future__ import annotations
@@ -24,6 +24,22 @@ def test_recovers_lengths_from_2000_noisy_samples(tmp_path):
     assert metrics["length_error_rel_max"] < 0.01
     assert metrics["free_energy_final"] < metrics["free_energy_first"]
     assert (tmp_path / "checkpoint.pt").exists() and any((tmp_path / "tb").iterdir())
+
+
+def test_full_weights_learn_encoder_offsets_that_lengths_cannot(tmp_path):
+    """Joints read with offsets: only the full transformation fits; its lengths and predictions are right."""
+    offsets = {"angle_offsets_deg": [10.0, -15.0, 20.0, 5.0]}
+    lengths_only = train(resolve_config("learn_kinematics", offsets), tmp_path / "l", progress=False)
+    weights = train(resolve_config("learn_kinematics", {**offsets, "learn_weights": True}), tmp_path / "w", progress=False)
+    assert lengths_only["position_error_rel"] > 0.05  # the offsets really matter
+    assert weights["position_error_rel"] < 0.01
+    assert weights["length_error_rel_max"] < 0.01
+    assert weights["free_energy_final"] < lengths_only["free_energy_final"]
+
+
+def test_bad_offsets_are_rejected():
+    with pytest.raises(ValueError, match="angle_offsets_deg has 2 entries for 4 links"):
+        resolve_config("learn_kinematics", {"angle_offsets_deg": [1.0, 2.0]})
 
 
 def test_a_tiny_dataset_lowers_free_energy_and_error(tmp_path):

@@ -8,7 +8,13 @@ Each link ``j`` has an intrinsic belief (its joint angle) and an extrinsic belie
 is linear in the parent's frame, so its gradients are the paper's ``Tᵀ ε`` (to the parent) and
 ``∂T ⊙ [ε x_eᵀ]`` (to the angle). All links, and all entities (self, objects, other agents), are
 computed in one batched op: parents' frames are gathered by index, then every roto-translation is
-applied at once. The extrinsic unit's prior *is* this prediction, so ``ε_o⁽ⁱ⁾ = ε_η⁽ⁱ⁺¹⁾``
+applied at once.
+
+The transformation can also be learned in full: with ``learnable_weights`` each link holds three
+``4 × 4`` weight matrices and ``T(θ)ᵀ = W₀ + cos θ W_c + sin θ W_s``, a general linear map of the parent
+frame whose entries depend on the angle through ``cos θ`` and ``sin θ``. The roto-translation is the
+special case the weights start from; learned weights can also absorb what a length cannot, such as a
+joint's angular offset (``R(θ + δ)`` is linear in ``cos θ``, ``sin θ``) or a bent link. The extrinsic unit's prior *is* this prediction, so ``ε_o⁽ⁱ⁾ = ε_η⁽ⁱ⁺¹⁾``
 (the observation of a level is the prior of the level below, ``fig:hierarchies_new``).
 """
 
@@ -22,7 +28,7 @@ from torch import nn
 
 from ..kinematics.tree import BodySpec
 
-__all__ = ["PlanarIE", "EXTRINSIC_DIM"]
+__all__ = ["PlanarIE", "EXTRINSIC_DIM", "angle_features", "rototranslation_weights"]
 
 EXTRINSIC_DIM = 4  #: [p_x, p_y, cos φ, sin φ]
 
@@ -34,10 +40,25 @@ class PlanarIE(nn.Module):
         body: the tree (parents, lengths).
         base: ``(x, y, orientation_deg)`` of the base frame ``x_e⁽⁰⁾``.
         learnable_lengths: make the link lengths a parameter (log-parameterised, so they stay > 0).
+        learnable_weights: learn the full transformation ``(L, 3, 4, 4)`` weights ``[W₀, W_c, W_s]``
+            instead, initialised at the roto-translation of ``body``'s lengths.
+
+    Raises:
+        ValueError: both ``learnable_lengths`` and ``learnable_weights`` (the weights contain the lengths).
     """
 
-    def __init__(self, body: BodySpec, base: Sequence[float] = (0.0, 0.0, 0.0), learnable_lengths: bool = False):
+    def __init__(
+        self,
+        body: BodySpec,
+        base: Sequence[float] = (0.0, 0.0, 0.0),
+        learnable_lengths: bool = False,
+        learnable_weights: bool = False,
+    ):
         super().__init__()
+        if learnable_lengths and learnable_weights:
+            raise ValueError(
+                "PlanarIE: learnable_lengths and learnable_weights exclude each other (the weights hold the lengths)"
+            )
         self.body = body
         self.register_buffer("parent_index", torch.tensor(body.parents) + 1)  # 0 = the base frame
         log_lengths = torch.tensor(body.lengths).log()
@@ -45,12 +66,18 @@ class PlanarIE(nn.Module):
             self.log_lengths = nn.Parameter(log_lengths)
         else:
             self.register_buffer("log_lengths", log_lengths)
+        self.weights = nn.Parameter(rototranslation_weights(log_lengths.exp())) if learnable_weights else None
         phi = math.radians(base[2])
         self.register_buffer("base", torch.tensor([base[0], base[1], math.cos(phi), math.sin(phi)]))
 
     @property
     def lengths(self) -> torch.Tensor:
+        """The link lengths of the roto-translations (with learned weights: the lengths they started from)."""
         return self.log_lengths.exp()
+
+    def transposed_weights(self) -> torch.Tensor:
+        """``[W₀, W_c, W_s]``, ``(L, 3, 4, 4)``, with ``T(θ)ᵀ = W₀ + cos θ W_c + sin θ W_s``."""
+        return self.weights if self.weights is not None else rototranslation_weights(self.lengths)
 
     def parent_frames(self, x_e: torch.Tensor) -> torch.Tensor:
         """``x_e⁽ᵖᵃʳᵉⁿᵗ⁽ʲ⁾⁾`` for every link: ``(B, E, L, 4)`` → ``(B, E, L, 4)`` (the base for roots)."""
@@ -59,6 +86,8 @@ class PlanarIE(nn.Module):
 
     def matrices(self, angles: torch.Tensor) -> torch.Tensor:
         """``T(θ, l)``: ``(…, L)`` → ``(…, L, 4, 4)``, so that ``x_e = Tᵀ x_parent``."""
+        if self.weights is not None:
+            return torch.einsum("...lk,lkij->...lji", angle_features(angles), self.weights.to(angles))
         c, s, ln = torch.cos(angles), torch.sin(angles), self.lengths.to(angles).expand_as(angles)
         zero, one = torch.zeros_like(c), torch.ones_like(c)
         rows = [
@@ -72,6 +101,8 @@ class PlanarIE(nn.Module):
 
     def transform(self, angles: torch.Tensor, parents: torch.Tensor) -> torch.Tensor:
         """``T(θ, l)ᵀ x_parent`` for every link, without building the matrices: ``(…, L)``, ``(…, L, 4)`` → ``(…, L, 4)``."""
+        if self.weights is not None:
+            return torch.einsum("...lk,lkij,...lj->...li", angle_features(angles), self.weights.to(angles), parents)
         c, s = torch.cos(angles), torch.sin(angles)
         pc, ps = parents[..., 2], parents[..., 3]
         oc, os_ = c * pc - s * ps, s * pc + c * ps  # rotated orientation
@@ -95,3 +126,24 @@ class PlanarIE(nn.Module):
         for _ in range(self.body.depth):  # each pass fixes one more level; used for initial beliefs only
             x_e = self.transform(angles, self.parent_frames(x_e))
         return x_e
+
+
+def angle_features(angles: torch.Tensor) -> torch.Tensor:
+    """``[1, cos θ, sin θ]``: ``(…, L)`` → ``(…, L, 3)``."""
+    return torch.stack([torch.ones_like(angles), torch.cos(angles), torch.sin(angles)], dim=-1)
+
+
+def rototranslation_weights(lengths: torch.Tensor) -> torch.Tensor:
+    """The weights ``[W₀, W_c, W_s]`` ``(L, 3, 4, 4)`` of the planar roto-translations of links of ``lengths``.
+
+    ``Tᵀ = W₀ + cos θ W_c + sin θ W_s`` maps a parent frame ``[p, cos φ, sin φ]`` to
+    ``[p + l (cos(φ + θ), sin(φ + θ)), cos(φ + θ), sin(φ + θ)]``.
+    """
+    eye = torch.eye(2, dtype=lengths.dtype, device=lengths.device)
+    quarter = torch.tensor([[0.0, -1.0], [1.0, 0.0]], dtype=lengths.dtype, device=lengths.device)  # rotation by 90°
+    w = torch.zeros(lengths.shape[0], 3, EXTRINSIC_DIM, EXTRINSIC_DIM, dtype=lengths.dtype, device=lengths.device)
+    w[:, 0, :2, :2] = eye  # the parent's position passes through
+    for k, rot in ((1, eye), (2, quarter)):  # R(θ) = cos θ I + sin θ J rotates the parent's orientation …
+        w[:, k, 2:, 2:] = rot
+        w[:, k, :2, 2:] = lengths[:, None, None] * rot  # … and the position moves by l times the new orientation
+    return w
