@@ -31,6 +31,7 @@ class TaskConfig:
         seed: seed of the plant's generator.
         batch_size: independent agents run at once.
         dt: belief update step and plant time step.
+        substeps: Euler steps of the agent per plant step (:attr:`pcaif.Agent.substeps`), for stiff models.
         log_every: steps between TensorBoard scalars.
         device: torch device.
         dtype: ``float32`` or ``float64``.
@@ -41,6 +42,7 @@ class TaskConfig:
     seed: int = 0
     batch_size: int = 1
     dt: float = 0.3
+    substeps: int = 1
     log_every: int = 1
     device: str = "cpu"
     dtype: str = "float32"
@@ -48,7 +50,7 @@ class TaskConfig:
 
     def validate(self) -> None:
         """Check values; tasks extend this. Raises :class:`ConfigError` naming the field."""
-        for name in ("steps", "batch_size", "log_every"):
+        for name in ("steps", "batch_size", "log_every", "substeps"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         self.require_positive("dt")

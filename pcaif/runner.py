@@ -13,12 +13,12 @@ from typing import Any
 import torch
 import yaml
 
-from .config import build_config, config_dir, load_yaml, to_dict
+from .config import ConfigError, build_config, config_dir, load_yaml, to_dict
 from .logging import TensorBoardLogger, save_gif
 from .rollout import Recorder, rollout
 from .tasks import DEFAULT_TASK, get_task
 
-__all__ = ["run_task", "resolve_config", "record_task"]
+__all__ = ["run_task", "resolve_config", "record_task", "build_job"]
 
 log = logging.getLogger(__name__)
 GIF_FRAMES = 120  #: at most this many frames in a GIF
@@ -84,6 +84,20 @@ def run_task(
     return metrics
 
 
+def build_job(job) -> tuple[Any, Any]:
+    """``job.build()``, then the config's ``substeps`` set on the agent.
+
+    Raises:
+        ConfigError: ``substeps`` other than 1 for a task whose agent does not integrate in time.
+    """
+    agent, plant = job.build()
+    if hasattr(agent, "substeps"):
+        agent.substeps = job.cfg.substeps
+    elif job.cfg.substeps != 1:
+        raise ConfigError(f"substeps: the agent of task '{job.name}' takes no Euler steps (substeps must be 1)")
+    return agent, plant
+
+
 def record_task(task: str, overrides: Mapping[str, Any] | None = None):
     """Build ``task`` with ``overrides`` and roll it out for its ``steps`` with a Recorder, writing nothing.
 
@@ -95,7 +109,7 @@ def record_task(task: str, overrides: Mapping[str, Any] | None = None):
     """
     cfg = resolve_config(task, overrides)
     job = get_task(task)(cfg)
-    agent, plant = job.build()
+    agent, plant = build_job(job)
     recorder = Recorder()
     rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder], progress=False)
     return job, recorder.data
@@ -104,7 +118,7 @@ def record_task(task: str, overrides: Mapping[str, Any] | None = None):
 def _rollout_job(job, out_dir: Path, gif: bool, progress: bool | None) -> tuple[dict[str, Any], list[str]]:
     """Build, roll out with a recorder and TensorBoard, then plot; returns the metrics and the files written."""
     cfg = job.cfg
-    agent, plant = job.build()
+    agent, plant = build_job(job)
     agent.to(cfg.device)
     if cfg.compile:
         agent.compile_update()

@@ -15,7 +15,7 @@ import torch
 from pcaif import Precision, Recorder, rollout
 from pcaif.runner import default_dtype, resolve_config
 from pcaif.tasks import get_task
-from tests.common import FLOAT32, assert_close
+from tests.common import EXACT, FLOAT32, assert_close
 
 STEPS = 40
 
@@ -155,3 +155,44 @@ def test_gradient_components_add_up_to_the_update():
     new = agent.update(inputs).beliefs["arm"][0]
     # float32, and (new − μ)/Δt amplifies the rounding of the update by 1/Δt: 1e-4 rather than FLOAT32
     assert_close(total, (new - mu) / agent.dt - shift(mu), {"rtol": 1e-4, "atol": 1e-4})
+
+
+@pytest.mark.usefixtures("float64_default")
+def test_substeps_equal_that_many_updates_at_a_fraction_of_dt():
+    """``substeps = K``: one plant step integrates beliefs and action in K Euler steps of ``dt/K`` and
+    ``dt_action/K``; the oracle is K explicit updates of the same agent with those steps."""
+    _, agent, plant = build("reach_avoid")
+    obs = plant.reset(0)
+    inputs, _ = agent.sensors.read(obs)
+    beliefs, action = agent.beliefs(), agent.action
+    agent.substeps = 3
+    out = agent.update(inputs, beliefs, action)
+    agent.substeps = 1
+    dt, dt_action = agent.dt, agent.dt_action
+    agent.dt, agent.dt_action = dt / 3, dt_action / 3
+    b, a = beliefs, action
+    for _ in range(3):
+        ref = agent.update(inputs, b, a)
+        b, a = ref.beliefs, ref.action
+    agent.dt, agent.dt_action = dt, dt_action
+    for name in out.beliefs:
+        assert_close(out.beliefs[name][0], ref.beliefs[name][0], EXACT, msg=name)
+    assert_close(out.action, ref.action, EXACT)
+    assert_close(out.free_energy, ref.free_energy, EXACT)
+    assert not torch.allclose(out.action, agent.update(inputs, beliefs, action).action)  # one step of dt differs
+
+
+def test_substeps_from_the_config_and_their_errors():
+    from pcaif.config import ConfigError
+    from pcaif.runner import record_task
+
+    _, one = record_task("reach", {"steps": 3})
+    job, two = record_task("reach", {"steps": 3, "substeps": 2})
+    assert two["mu_x/arm"].shape == one["mu_x/arm"].shape
+    assert not torch.allclose(two["mu_x/arm"][-1], one["mu_x/arm"][-1])  # the config reached the agent
+    with pytest.raises(ConfigError, match="substeps must be >= 1"):
+        resolve_config("reach", {"substeps": 0})
+    with pytest.raises(ValueError, match="substeps must be an integer >= 1, got 1.5"):
+        build("reach")[1].substeps = 1.5
+    with pytest.raises(ConfigError, match="substeps: the agent of task 'tmaze' takes no Euler steps"):
+        record_task("tmaze", {"steps": 2, "substeps": 2})

@@ -232,10 +232,34 @@ def test_repulsion_pushes_out_of_the_disc_and_does_not_move_the_obstacle_belief(
     x.requires_grad_(True)
     v = torch.tensor([[[[2.5, 0.0]]]], requires_grad=True)  # (B, Kv, C, 2): the obstacle at (2.5, 0)
     f = rep(x, v)
-    # end: |p − o| = 0.5 → 2 · 0.5 along −x; mid-point (1, 0) is outside the disc
+    # the closest point is the end (t = 1): |p − o| = 0.5 → 2 · 0.5 along −x, all of it on the end
     assert_close(f[0, 0, 0, :2], torch.tensor([-1.0, 0.0]).to(f))
     grad_x, grad_v = torch.autograd.grad(f.square().sum(), (x, v), allow_unused=True)
     assert grad_v is None and torch.count_nonzero(grad_x) > 0
+
+
+def test_repulsion_acts_where_a_link_crosses_the_disc_and_shares_the_push_between_its_ends():
+    """Two links (0,0)→(4,0)→(4,4); an obstacle at (1, 0.5), radius 1, gain 2, next to the first link's
+    quarter point: closest point (1, 0), t = 1/4, |c − o| = 0.5 → push 2 · 0.5 = 1 along −y, 1/4 on the
+    first link's end (also the second link's start), 3/4 on the base (fixed). The second link is far."""
+    from pcaif.hierarchy import Repulsion
+
+    rep = Repulsion([0], radius=1.0, gain=2.0, parent_index=torch.tensor([0, 1]))
+    x = torch.zeros(1, 1, 2, 4)
+    x[0, 0, 0, :2] = torch.tensor([4.0, 0.0])
+    x[0, 0, 1, :2] = torch.tensor([4.0, 4.0])
+    v = torch.tensor([[[[1.0, 0.5]]]])
+    f = rep(x, v)
+    assert_close(f[0, 0, 0, :2], torch.tensor([0.0, -0.25]))
+    assert_close(f[0, 0, 1], torch.zeros(4))
+    assert_close(f[0, 0, 0, 2:], torch.zeros(2))
+    # an end inside the disc, but a sampled-points scheme would miss a crossing link: here the middle
+    # of a link 8 long passes 0.5 from the obstacle while its end and mid-point are 2 and more away
+    x[0, 0, 0, :2] = torch.tensor([8.0, 0.0])
+    x[0, 0, 1, :2] = torch.tensor([8.0, 8.0])
+    v = torch.tensor([[[[2.0, 0.5]]]])
+    f = rep(x, v)  # t = 1/4 again: 1/4 of the push on the end
+    assert_close(f[0, 0, 0, :2], torch.tensor([0.0, -0.25]))
 
 
 def test_orientation_hold_errors_are_the_orientation_and_its_velocity():

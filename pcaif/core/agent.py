@@ -57,10 +57,13 @@ class Agent(ResizableBuffers):
 
     Args:
         units: the units; their names must be unique.
-        dt: ``Δt`` of the belief updates, also the time between plant steps.
+        dt: the time between plant steps, over which beliefs and action are integrated.
         sensors: maps the plant's observation dict to the units' inputs.
         action_map: the reflex arc; ``None`` for a purely perceptual agent.
         dt_action: ``Δt_a`` (defaults to ``dt``).
+        substeps: Euler steps per plant step (each of ``dt / substeps`` and ``dt_action / substeps``, on
+            the same observations). More substeps keep stiff models (high precisions) stable at the same
+            plant rate, at ``substeps`` times the cost; 1 is the paper's one update per observation.
     """
 
     _resizable = ("action",)
@@ -73,6 +76,7 @@ class Agent(ResizableBuffers):
         sensors: SensorMap | None = None,
         action_map: ActionMap | None = None,
         dt_action: float | None = None,
+        substeps: int = 1,
     ):
         super().__init__()
         names = [u.name for u in units]
@@ -85,6 +89,7 @@ class Agent(ResizableBuffers):
             raise ValueError(f"agent: units have different batch sizes {[u.batch_size for u in units]}")
         self.dt = dt
         self.dt_action = dt if dt_action is None else dt_action
+        self.substeps = substeps
         self.sensors = sensors if sensors is not None else SensorMap([])
         self.action_map = action_map
         if action_map is not None and action_map.unit not in self.units:
@@ -98,6 +103,17 @@ class Agent(ResizableBuffers):
     @property
     def batch_size(self) -> int:
         return next(iter(self.units.values())).batch_size
+
+    @property
+    def substeps(self) -> int:
+        """Euler steps per plant step (see the class docstring)."""
+        return self._substeps
+
+    @substeps.setter
+    def substeps(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"agent: substeps must be an integer >= 1, got {value!r}")
+        self._substeps = value
 
     def reset(self, batch_size: int | None = None) -> None:
         """Beliefs to their initial values, action to zero, sensors emptied."""
@@ -151,16 +167,21 @@ class Agent(ResizableBuffers):
 
     # ------------------------------------------------------------------ update
     def update(self, inputs: Inputs, beliefs: Beliefs | None = None, action: torch.Tensor | None = None):
-        """One inference and action update as a function of ``(beliefs, inputs, action)``.
+        """One plant step's inference and action update as a function of ``(beliefs, inputs, action)``.
+
+        With ``substeps > 1`` the inputs stay fixed while beliefs and action take that many Euler steps.
 
         Returns:
-            an :class:`Update` ``(beliefs, action, free_energy, terms)``; nothing stored in the agent is changed.
+            an :class:`Update` ``(beliefs, action, free_energy, terms)``, the energies of the last substep
+            (evaluated before its update); nothing stored in the agent is changed.
         """
         beliefs = self.beliefs() if beliefs is None else beliefs
         action = self.action if action is None else action
-        if self._compiled is not None:
-            return self._compiled(beliefs, inputs, action)
-        return self._eager_update(beliefs, inputs, action)
+        substep = self._compiled if self._compiled is not None else self._eager_update
+        for _ in range(self.substeps):
+            out = substep(beliefs, inputs, action)
+            beliefs, action = out.beliefs, action if out.action is None else out.action
+        return out
 
     def compile_update(self, **compile_kwargs) -> Agent:
         """Use a ``torch.compile``-d, ``torch.func``-differentiated :meth:`update` from now on.
@@ -216,16 +237,17 @@ class Agent(ResizableBuffers):
         return self._integrate(beliefs, grads, obs_p, action, free_energy, terms)
 
     def _integrate(self, beliefs: Beliefs, grads: list, obs_p, action, free_energy, terms):
+        dt, dt_action = self.dt / self.substeps, self.dt_action / self.substeps
         new_beliefs = {}
         for name, (mu_x, mu_v) in beliefs.items():
-            new_x = self._descend(mu_x, grads.pop(0), self.dt)
-            new_v = None if mu_v is None else self._descend(mu_v, grads.pop(0), self.dt, self.units[name].cause_rate)
+            new_x = self._descend(mu_x, grads.pop(0), dt)
+            new_v = None if mu_v is None else self._descend(mu_v, grads.pop(0), dt, self.units[name].cause_rate)
             new_beliefs[name] = (new_x, new_v)
         new_action = None
         if obs_p is not None:
             grad_o = grads.pop(0)
             grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
-            new_action = action - self.dt_action * self.action_map.vjp(action, grad_o)
+            new_action = action - dt_action * self.action_map.vjp(action, grad_o)
         return Update(new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()})
 
     @staticmethod
@@ -259,7 +281,8 @@ class Agent(ResizableBuffers):
             if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
                 raise DivergenceError(
                     f"unit '{name}': belief update at step {int(self.t)} produced NaN/Inf; the integration "
-                    f"is unstable at dt={self.dt}: try a smaller dt (or smaller precisions)"
+                    f"is unstable at dt={self.dt} with {self.substeps} substep(s): try a smaller dt, more substeps "
+                    "or smaller precisions"
                 )
         if action is not None and not torch.isfinite(action).all():
             raise DivergenceError(

@@ -60,6 +60,15 @@ class AgentGroup(nn.Module):
         for agent in self.agents.values():
             agent.reset(batch_size)
 
+    @property
+    def substeps(self) -> int:
+        return next(iter(self.agents.values())).substeps
+
+    @substeps.setter
+    def substeps(self, value: int) -> None:
+        for agent in self.agents.values():
+            agent.substeps = value
+
     def compile_update(self, **kwargs) -> AgentGroup:
         for agent in self.agents.values():
             agent.compile_update(**kwargs)

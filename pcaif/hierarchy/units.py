@@ -153,15 +153,18 @@ class LinkAttractor(nn.Module):
 
 
 class Repulsion(nn.Module):
-    r"""Push every link's end (and mid-point) out of a disc around obstacle causes.
+    r"""Push every link out of a disc around obstacle causes, at the link's point closest to the obstacle.
 
-    ``f_p = k (p − o)/|p − o| · max(0, 1 − |p − o| / r)``, for every link of ``entity`` and every
-    obstacle cause; a link's mid-point pushes both of its ends by half.
+    For link ``j`` from its start ``a`` (the parent's end, or the base) to its end ``b``, the closest
+    point to obstacle ``o`` is ``c = a + t (b − a)`` with ``t = clamp((o − a)·(b − a) / |b − a|², 0, 1)``.
+    The push there is ``k (c − o)/|c − o| · max(0, 1 − |c − o| / r)``, shared between the two ends as a
+    rigid link shares a force at ``c``: ``t`` of it moves the end, ``1 − t`` the start. So a long link
+    whose middle sweeps across an obstacle is pushed as soon as any part of it is inside the disc.
 
     Args:
         obstacles: indices of the obstacle causes in ``ṽ (B, Kv, C, 2)``.
         radius: ``r`` (model units); gain: ``k``.
-        parent_index: ``(L,)`` parent of each link + 1 (0 = base), for mid-points.
+        parent_index: ``(L,)`` parent of each link + 1 (0 = base).
         base: ``(2,)`` position of the base (the start of the root links), default the origin.
     """
 
@@ -180,25 +183,20 @@ class Repulsion(nn.Module):
         self.register_buffer("base", torch.as_tensor(base, dtype=torch.get_default_dtype()))
         self.radius, self.gain, self.entity = radius, gain, entity
 
-    def _push(self, points: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
-        diff = points.unsqueeze(2) - obstacles.unsqueeze(1)  # (B, P, O, 2)
-        dist = diff.norm(dim=-1, keepdim=True).clamp_min(1e-6)
-        weight = torch.relu(1 - dist / self.radius)
-        return (self.gain * weight * diff / dist).sum(2)  # (B, P, 2)
-
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        obstacles = v[:, 0].index_select(1, self.obstacles).detach()  # (B, O, 2)
+        obstacles = v[:, 0].index_select(1, self.obstacles).detach().unsqueeze(1)  # (B, 1, O, 2)
         ends = x[:, self.entity, :, :2]  # (B, L, 2)
         base = self.base.to(ends).expand_as(ends[:, :1])
         starts = torch.cat([base, ends], dim=1).index_select(1, self.parent_index)
-        push = self._push(ends, obstacles)
-        mid = 0.5 * self._push(0.5 * (starts + ends), obstacles)
-        push = push + mid
-        # half of each mid-point push also moves the link's start (its parent's end)
+        a, d = starts.unsqueeze(2), (ends - starts).unsqueeze(2)  # (B, L, 1, 2)
+        t = (((obstacles - a) * d).sum(-1, keepdim=True) / d.square().sum(-1, keepdim=True).clamp_min(1e-12)).clamp(0, 1)
+        diff = a + t * d - obstacles  # (B, L, O, 2): from each obstacle to each link's closest point
+        dist = diff.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        push = self.gain * torch.relu(1 - dist / self.radius) * diff / dist
+        at_end, at_start = (t * push).sum(2), ((1 - t) * push).sum(2)  # (B, L, 2)
         parents = self.parent_index - 1
-        has_parent = parents >= 0
-        push = push.index_add(1, parents[has_parent], mid[:, has_parent])
-        return position_force(x, self.entity, push)
+        has_parent = parents >= 0  # a root link's start is the base, which does not move
+        return position_force(x, self.entity, at_end.index_add(1, parents[has_parent], at_start[:, has_parent]))
 
 
 class OrientationHold(nn.Module):
