@@ -6,3 +6,5 @@ targets:
   - {name: target_lb, start: [-100.0, 430.0], link: lb4}
   - {name: target_ra, start: [120.0, 420.0], link: ra4}
   - {name: target_rb, start: [260.0, 280.0], link: rb4}
+substeps: 4
+pi_extrinsic: 3.0

@@ -2,3 +2,5 @@
 lengths: [100.0, 140.0, 180.0, 80.0]
 init_deg: [90.0, 0.0, 0.0, 0.0]
 steps: 400
+substeps: 4
+pi_extrinsic: 3.0

@@ -42,6 +42,8 @@ def octopus() -> list[dict]:
 class KinematicTreeConfig(IEArmConfig):
     steps: int = 600
     length_unit: float = 80.0
+    substeps: int = 4  # a stiffer IE link (pi_extrinsic 3), stable in four Euler steps a plant step
+    pi_extrinsic: float = 3.0
     reach_tolerance: float = 15.0
     links: list[dict] = dataclasses.field(default_factory=octopus)
     targets: list[dict] = dataclasses.field(

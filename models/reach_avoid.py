@@ -2,10 +2,10 @@
 
 Attraction and repulsion both act in the extrinsic frame (``pcaif.hierarchy``); see ``models/_ie.py``.
 
-Status: without the obstacle the hand is within 20 of the ball from step 149 (final 0.03; reference:
-step 223, final 0.02). With the obstacle it still crosses the square (``min_clearance`` < 0): the repulsion
-moves the extrinsic beliefs, but with a stable ``Π_e`` (dt 0.3) the IE link is too loose for that push to
-reach the angles, so the real arm (which follows the angles) stays ~25 units off the repelled frames.
+Status: the hand is within 20 of the ball from step 118 (final 0.13; reference: step 223, final 0.02),
+with ``Π_e`` 3 integrated in 4 substeps. It still crosses the square (``min_clearance`` < 0): the repulsion
+moves the extrinsic beliefs, but the IE link stays elastic, so the real arm (which follows the angles) lags
+the repelled frames, and pushes along a rigid link cannot be met by the angles at all.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from ._ie import IEArmConfig, ReachTargetsTask
 class ReachAvoidConfig(IEArmConfig):
     steps: int = 400
     length_unit: float = 150.0
+    substeps: int = 4  # a stiffer IE link (pi_extrinsic 3), stable in four Euler steps a plant step
+    pi_extrinsic: float = 3.0
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
     targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [280.0, 220.0], "link": -1}])
     obstacles: list[dict] = dataclasses.field(

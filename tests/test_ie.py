@@ -221,6 +221,20 @@ def test_saturating_attractor_caps_the_speed_and_is_linear_near_the_target():
         ExtrinsicAttractor([0], max_speed=0.0)
 
 
+def test_extrinsic_attractor_target_is_given_unless_asked():
+    """Default: the attractor's energy has no gradient on the target cause; ``detach_target=False`` restores
+    it, with the closed form ``∂/∂v ½|f|² = k f`` for ``f = k (v − p)``."""
+    from pcaif.hierarchy import ExtrinsicAttractor
+
+    x = torch.zeros(1, 1, 1, 4, requires_grad=True)
+    v = torch.tensor([[[[0.3, -0.4]]]], requires_grad=True)  # (B, Kv, C, 2)
+    f = ExtrinsicAttractor([0], gain=2.0)(x, v)
+    assert torch.autograd.grad(f.square().sum() / 2, v, allow_unused=True)[0] is None
+    f = ExtrinsicAttractor([0], gain=2.0, detach_target=False)(x, v)
+    (grad_v,) = torch.autograd.grad(f.square().sum() / 2, v)
+    assert_close(grad_v[0, 0, 0], 2.0 * f[0, 0, 0, :2].detach())
+
+
 def test_repulsion_pushes_out_of_the_disc_and_does_not_move_the_obstacle_belief():
     """A link end inside the disc is pushed along ``(p − o)/|p − o|`` by ``k (1 − |p − o|/r)``; the
     obstacle is given, so the repulsion's energy has no gradient on its cause."""

@@ -104,21 +104,34 @@ class ExtrinsicAttractor(nn.Module):
     the link's belief moves at speed ``s`` (so the rest of the hierarchy keeps up with it and the IE
     errors stay small), near it the pull is the linear one, with a high gain ``k`` for a fast final approach.
 
+    The target is taken as given by default (``detach_target``): the attractor's energy has no gradient
+    on the cause, so the agent does not explain a lagging hand by believing the target closer to it (that
+    bias halved a moving target's believed velocity and left static reaches short of the target).
+
     Args:
         links: link index for each attracting cause (``-1`` entries are skipped: obstacles).
         gain: ``k``; entity: which entity's links are pulled.
         max_speed: ``s`` (model units per unit time), ``None`` for the linear pull.
+        detach_target: no gradient from the attractor to the target causes.
     """
 
-    def __init__(self, links: Sequence[int], gain: float = 1.0, entity: int = 0, max_speed: float | None = None):
+    def __init__(
+        self,
+        links: Sequence[int],
+        gain: float = 1.0,
+        entity: int = 0,
+        max_speed: float | None = None,
+        detach_target: bool = True,
+    ):
         super().__init__()
         if max_speed is not None and max_speed <= 0:
             raise ValueError(f"extrinsic attractor: max_speed must be > 0 (or None), got {max_speed}")
         self.register_buffer("causes", torch.tensor([c for c, j in enumerate(links) if j >= 0]))
         self.register_buffer("links", torch.tensor([j for j in links if j >= 0]))
-        self.gain, self.entity, self.max_speed = gain, entity, max_speed
+        self.gain, self.entity, self.max_speed, self.detach_target = gain, entity, max_speed, detach_target
 
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        v = v.detach() if self.detach_target else v
         target = v[:, 0].index_select(1, self.causes)  # (B, C', 2)
         pos = x[:, self.entity].index_select(1, self.links)[..., :2]  # (B, C', 2)
         pull = self.gain * (target - pos)
