@@ -34,11 +34,21 @@ class PathMotionConfig(IEArmConfig):
     line's heading, or where the circle's centre lies
     from the start; radius: the circle's (plant units); clockwise: the circle's sense.
     path_speed: speed along the path (plant units per step); path_gain: ``k`` back onto the path.
+
+    The hand's velocity has to pass through every level of the IE chain, and each level loses a share
+    of it to the "no motion" priors of the links the path does not drive and to the elastic IE link. So
+    these tasks make those priors 100 times weaker than the reaching tasks (``pi_dynamics_free``,
+    ``pi_dynamics_orientation``) and the IE link stiffer (``pi_extrinsic`` 3, in 4 substeps): the hand
+    then covers ~90 % of the commanded path instead of ~35 %.
     """
 
     path: ClassVar[str] = "line"
     steps: int = 300
     length_unit: float = 150.0
+    substeps: int = 4
+    pi_extrinsic: float = 3.0
+    pi_dynamics_free: float = 0.001
+    pi_dynamics_orientation: float = 0.002
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [30.0, 60.0, 60.0, 30.0])
     direction_deg: float = 0.0
     radius: float = 80.0

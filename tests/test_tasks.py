@@ -15,7 +15,7 @@ Targets (reference code figures from DESIGN.md §5 in brackets):
 * human_body: all three within 15 before step 3225 [3225, reaching only], never touching the ball;
 * keep_orientation: final < 5, hand orientation never off by 2° or more;
 * linear_motion, circular_motion: RMS distance from the path < 2 % of the arm's length, and the hand
-  covers at least 30 % of the commanded path (it moves at about a third of the commanded speed: open).
+  covers at least 85 % of the commanded path (it starts from rest, and the chain still loses a little).
 """
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ def test_keep_orientation_reaches_with_the_hand_level():
 def test_hand_follows_the_path(task):
     m = run_metrics(task)
     assert m["rms_path_error_rel"] < 0.02, m
-    assert m["path_travelled"] > 0.3 * m["path_travelled_target"], m
+    assert m["path_travelled"] > 0.85 * m["path_travelled_target"], m  # at the commanded speed, less the start
 
 
 def test_two_agents_pursue_their_goals_and_track_each_other():
