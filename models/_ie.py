@@ -17,7 +17,7 @@ from torch import nn
 
 from pcaif import Agent, ArmWorld, Likelihood, ObjectSpec, Precision, Prior, Sensor, SensorMap
 from pcaif.config import ConfigError
-from pcaif.hierarchy import ExtrinsicAttractor, PlanarIE, Repulsion, SumDynamics, ie_units
+from pcaif.hierarchy import ExtrinsicAttractor, JointLimits, PlanarIE, Repulsion, SumDynamics, ie_units
 from pcaif.kinematics import BodySpec, LinkSpec, chain
 from pcaif.rollout import section
 
@@ -43,6 +43,8 @@ class IEArmConfig(ArmTaskConfig):
     attractor_gain, attractor_max_speed, repulsion_gain, repulsion_margin:
     the attractors (a max speed of 0 leaves the pull linear; the margin is added to an obstacle's radius).
     link_orders: 2 links the extrinsic velocities to the intrinsic ones too (``IELink``); 1 is the paper's.
+    pi_limits: precision of a prior that keeps the believed angles inside the body's ``limits_deg``
+    (:class:`~pcaif.hierarchy.JointLimits`); 0 leaves them unconstrained.
     length_unit: plant units per model unit (0: the mean link length). Every extrinsic quantity is
     divided by it, so that a link's length in model units is about 1 and the IE gradient on an angle
     (``∝ l ε``) is as strong as the one on a position (``∝ ε``); with the total length as the unit the
@@ -73,6 +75,7 @@ class IEArmConfig(ArmTaskConfig):
     repulsion_margin: float = 20.0
     cause_rate: float = 1.0
     link_orders: int = 2
+    pi_limits: float = 0.0
     length_unit: float = 0.0
     reach_tolerance: float = 20.0
 
@@ -80,6 +83,8 @@ class IEArmConfig(ArmTaskConfig):
         super().validate()
         if self.length_unit < 0:
             raise ConfigError(f"length_unit must be >= 0 (0: the mean link length), got {self.length_unit}")
+        if self.pi_limits < 0:
+            raise ConfigError(f"pi_limits must be >= 0 (0: no joint-limit prior), got {self.pi_limits}")
         self.require_positive(
             "pi_extrinsic",
             "pi_vision",
@@ -164,6 +169,11 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
     """
     body = cfg.body()
     scale = cfg.unit_length()
+    if cfg.pi_limits > 0:
+        if intrinsic_prior is not None:
+            raise ConfigError("pi_limits: this task already has a prior over the angles; joint limits cannot be added to it")
+        limits = torch.deg2rad(torch.tensor(body.limits_deg))
+        intrinsic_prior = Prior(Precision(cfg.pi_limits, name="intrinsic/limits"), mean=JointLimits(limits[:, 0], limits[:, 1]))
     ie = PlanarIE(BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]))
     links = len(body)
     names = [t["name"] for t in cfg.targets] + [o["name"] for o in cfg.obstacles]

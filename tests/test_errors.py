@@ -142,6 +142,12 @@ def test_config_list_elements_device_and_links_are_checked():
         resolve_config("reach", {"device": "cdua"})
     with pytest.raises(ConfigError, match=r"targets\[0\].link: 9 is not a link of this 4-link body"):
         resolve_config("reach_avoid", {"targets": [{"name": "ball", "start": [1.0, 1.0], "link": 9}]})
+    with pytest.raises(ConfigError, match="pi_limits must be >= 0"):
+        resolve_config("random_reach", {"pi_limits": -1.0})
+    with pytest.raises(ConfigError, match="target_box 400.0 is too large for this arm"):
+        resolve_config("random_reach", {"mode": "moving", "target_box": 400.0})
+    with pytest.raises(ConfigError, match="pi_limits: this task already has a prior over the angles"):
+        get_task("keep_orientation")(resolve_config("keep_orientation", {"pi_limits": 1.0})).build()
 
 
 def test_missing_proprioception_for_the_action_map():

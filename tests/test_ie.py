@@ -276,6 +276,26 @@ def test_repulsion_acts_where_a_link_crosses_the_disc_and_shares_the_push_betwee
     assert_close(f[0, 0, 0, :2], torch.tensor([0.0, -0.25]))
 
 
+def test_joint_limits_prior_is_a_one_sided_wall():
+    """``E = ½ Π (θ − clamp(θ, lo, hi))²``: zero with no gradient inside the limits, ``Π (θ − bound)`` outside
+    (by hand), only on the order-0 angles of the limited entity."""
+    from pcaif import Precision, Prior, Unit
+    from pcaif.hierarchy import JointLimits
+
+    lo, hi = torch.tensor([-1.0, 0.0, -0.5]), torch.tensor([1.0, 2.0, 0.5])
+    unit = Unit("intrinsic", (2, 3), orders=2, prior_x=Prior(Precision(4.0), mean=JointLimits(lo, hi)))
+    mu = torch.tensor([[[0.3, 1.0, 0.0], [5.0, 5.0, 5.0]], [[9.0, 9.0, 9.0], [9.0, 9.0, 9.0]]]).unsqueeze(0)  # (1, K, E, L)
+    mu[0, 0, 0] = torch.tensor([1.5, -0.25, 0.2])  # entity 0: joint 0 above, joint 1 below, joint 2 inside
+    mu.requires_grad_(True)
+    energy = unit.energy_terms(mu, None, {}, {"intrinsic": (mu, None)})["prior_x"]
+    (grad,) = torch.autograd.grad(energy.sum(), mu)
+    expected = torch.zeros_like(mu)
+    expected[0, 0, 0] = 4.0 * torch.tensor([1.5 - 1.0, -0.25 - 0.0, 0.0])
+    assert_close(grad, expected)
+    with pytest.raises(ValueError, match="lower < upper"):
+        JointLimits([0.0, 1.0], [1.0, 0.5])
+
+
 def test_orientation_hold_errors_are_the_orientation_and_its_velocity():
     """Prior errors of :class:`OrientationHold`: ``φ_j − φ*`` (wrapped) and ``φ_j'`` at the held joint, zero
     elsewhere, for a random tree (``φ_j`` = sum of the angles of ``j`` and its ancestors, by hand)."""

@@ -6,6 +6,7 @@ from .units import (
     CircleAttractor,
     ExtrinsicAttractor,
     IELink,
+    JointLimits,
     LineAttractor,
     LinkAttractor,
     OrientationHold,
@@ -15,5 +16,5 @@ from .units import (
 )
 
 __all__ = ["CircleAttractor", "EXTRINSIC_DIM", "ExtrinsicAttractor", "IELink", "LineAttractor", "OrientationHold", "PlanarIE"]
-__all__ += ["LinkAttractor", "Repulsion", "SumDynamics", "ie_units"]
+__all__ += ["JointLimits", "LinkAttractor", "Repulsion", "SumDynamics", "ie_units"]
 __all__ += ["PerspectiveProjection"]

@@ -261,6 +261,37 @@ class OrientationHold(nn.Module):
         return torch.cat([mu[:, :, : self.entity], ent.unsqueeze(2), mu[:, :, self.entity + 1 :]], dim=2)
 
 
+class JointLimits(nn.Module):
+    r"""A prior that keeps the believed joint angles inside their limits: ``η = clamp(θ, lo, hi)``.
+
+    Used as the ``mean`` of the intrinsic unit's :class:`~pcaif.Prior`, its error ``θ − clamp(θ, lo, hi)``
+    is zero inside the limits and grows linearly outside, so the energy is a one-sided quadratic wall.
+    Without it the belief can ask for an angle the plant's joint stops at, and the hand then stays off
+    the belief for as long as the target asks for it.
+
+    Args:
+        lower, upper: ``(L,)`` limits (radians) of every link of ``entity``.
+        unit: the intrinsic unit's name.
+    """
+
+    def __init__(self, lower: Sequence[float], upper: Sequence[float], unit: str = "intrinsic", entity: int = 0):
+        super().__init__()
+        lower, upper = (
+            torch.as_tensor(lower, dtype=torch.get_default_dtype()),
+            torch.as_tensor(upper, dtype=torch.get_default_dtype()),
+        )
+        if lower.shape != upper.shape or lower.dim() != 1 or not bool((lower < upper).all()):
+            raise ValueError(f"joint limits: need two (L,) vectors with lower < upper, got {lower.tolist()} and {upper.tolist()}")
+        self.register_buffer("lower", lower)
+        self.register_buffer("upper", upper)
+        self.unit, self.entity = unit, entity
+
+    def forward(self, beliefs) -> torch.Tensor:
+        mu = beliefs[self.unit][0][:, 0]  # (B, E, L)
+        limited = torch.clamp(mu[:, self.entity], self.lower, self.upper)
+        return torch.cat([mu[:, : self.entity], limited.unsqueeze(1), mu[:, self.entity + 1 :]], dim=1)
+
+
 class _PathAttractor(nn.Module):
     r"""A first-order extrinsic attractor that moves a link along a path (``fig:example_circular``):
     ``f = s t(p) + k (c(p) − p)``, with ``c(p)`` the path's point closest to the link's position ``p`` and
