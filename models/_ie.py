@@ -191,8 +191,12 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
     }
     sensors = [proprio_sensor, Sensor("ends", "extrinsic", "vision", scale=1 / scale)]
     if names:  # hidden causes: the objects' positions, seen by vision
-        # initial cause beliefs: the objects' starts (their mean when every batch element has its own scene)
-        starts = torch.stack([torch.as_tensor(o["start"]).reshape(-1, 2).mean(0) for o in cfg.targets + cfg.obstacles]) / scale
+        # initial cause beliefs: the objects' starts, one per agent when every batch element has its own scene
+        starts = [
+            torch.as_tensor(o["start"], dtype=torch.get_default_dtype()).reshape(-1, 2) for o in cfg.targets + cfg.obstacles
+        ]
+        starts = torch.stack([s.expand(max(len(s) for s in starts), 2) for s in starts], dim=1) / scale  # (B or 1, C, 2)
+        starts = starts[0] if starts.shape[0] == 1 else starts
         extrinsic["likelihoods"]["objects"] = objects
         extrinsic |= {"cause_shape": (len(names), 2), "cause_orders": 2, "cause_rate": cfg.cause_rate, "init_cause": starts}
         sensors.append(Sensor(names, "extrinsic", "objects", orders=2, dt=cfg.dt, scale=1 / scale, stack=True))

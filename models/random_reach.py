@@ -41,7 +41,7 @@ class RandomReachConfig(IEArmConfig):
     obstacle_fraction: where the obstacle sits on the hand–target line (``avoid``); obstacle_radius: its size.
     substeps, pi_extrinsic, pi_dynamics, attractor_gain: a stiff IE link (``Π_e`` 6 instead of 0.75), a
     stronger and more precise pull than the other IE tasks, integrated in 8 substeps: static reaches take
-    88 steps instead of 214 and moving targets are tracked within ~2.4 instead of ~27.
+    78 steps instead of 234 and moving targets are tracked within ~2.4 instead of ~27.
     success_tolerance: hand–target distance that counts as a success.
     """
 

@@ -131,6 +131,15 @@ def test_unit_construction_errors():
         Unit("u", (3,), init_state=torch.zeros(2))
     with pytest.raises(ValueError, match="unit names must be unique"):
         Agent([Unit("u", (1,)), Unit("u", (1,))], dt=0.1)
+    # one initial cause per agent: kept per agent, and a reset to another batch size is refused
+    unit = Unit(
+        "u", (1,), orders=2, cause_shape=(2,), cause_orders=2, init_cause=torch.tensor([[1.0, 2.0], [3.0, 4.0]]), batch_size=2
+    )
+    assert unit.mu_v[:, 0].tolist() == [[1.0, 2.0], [3.0, 4.0]]
+    with pytest.raises(ValueError, match="unit 'u': init_cause holds 2 agents, cannot reset to 3"):
+        unit.reset(3)
+    with pytest.raises(ValueError, match=r"unit 'u': init_cause of shape \(3, 2\) does not fit \(2, 2\)"):
+        Unit("u", (1,), cause_shape=(2,), init_cause=torch.zeros(3, 2), batch_size=2)
 
 
 def test_config_list_elements_device_and_links_are_checked():

@@ -111,7 +111,7 @@ class Unit(ResizableBuffers):
         cause_shape: shape ``C`` of the hidden causes; ``None`` for a unit without causes.
         cause_orders: ``Kv ≥ 1``; ``Kv = 1`` is the static update of ``eq:v_update``, more orders make the
             cause a path that is updated like the states.
-        init_cause: initial 0th order of the causes.
+        init_cause: initial 0th order of the causes: ``C``, or ``(B, *C)`` for one per agent.
         cause_rate: scale of the gradient step of the causes (a time constant: the cause descends
             ``cause_rate`` times as fast as the states; the path's own motion ``D μ̃ᵥ`` is not scaled). Stiff causes, e.g. gains of large attractors,
             need a rate below 1 to stay stable at a given ``dt``.
@@ -161,7 +161,9 @@ class Unit(ResizableBuffers):
         self.register_buffer("init_state", self._initial(init_state, self.state_shape, "init_state"))
         self.register_buffer("init_cause", None)
         if self.cause_shape is not None:
-            self.init_cause = self._initial(init_cause, self.cause_shape, "init_cause")
+            per_agent = init_cause is not None and as_float_tensor(init_cause).dim() == len(self.cause_shape) + 1
+            shape = (batch_size, *self.cause_shape) if per_agent else self.cause_shape
+            self.init_cause = self._initial(init_cause, shape, "init_cause")
         self.register_buffer("mu_x", torch.empty(0))
         self.register_buffer("mu_v", None)
         self.reset(batch_size)
@@ -181,6 +183,8 @@ class Unit(ResizableBuffers):
         mu_x[:, 0] = x0
         self.mu_x = mu_x
         if self.cause_shape is not None:
+            if self.init_cause.dim() > len(self.cause_shape) and self.init_cause.shape[0] != b:
+                raise ValueError(f"unit '{self.name}': init_cause holds {self.init_cause.shape[0]} agents, cannot reset to {b}")
             mu_v = torch.zeros((b, self.cause_orders, *self.cause_shape), dtype=x0.dtype, device=x0.device)
             mu_v[:, 0] = self.init_cause
             self.mu_v = mu_v
