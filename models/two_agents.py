@@ -8,7 +8,9 @@ the observed positions of the other's links). The goal is a :class:`~pcaif.hiera
 one's hand to the believed link of the other. The two agents share only the world: an
 :class:`~pcaif.AgentGroup` steps both, each through its own view of the plant's observations, and each
 moves its own joints of one :class:`~pcaif.ArmWorld` holding both arms (the plant's mount joint is never
-driven). ``min_dist_a``/``min_dist_b``: the closest each hand came to its goal over the run.
+driven). ``min_dist_a``/``min_dist_b``: the closest each hand came to its goal over the run;
+``retraction_b``: how far ``b`` pulls its hand back toward its base after stretching out (the paper's
+"after an initial approaching phase from both, the second agent gradually retracts").
 """
 
 from __future__ import annotations
@@ -209,6 +211,20 @@ class TwoAgentsTask(Task):
             "min_dist_b": float(dist_b.min(0).values.mean()),
             "final_dist_a": float(dist_a[-1].mean()),
             "final_dist_b": float(dist_b[-1].mean()),
+            **self.retraction(ends),
+        }
+
+    def retraction(self, ends: torch.Tensor) -> dict:
+        """How far ``b`` first stretches out and then pulls back (``fig:frames_objects``: "the second agent
+        gradually retracts"): its hand's distance from its base, at the most and at the end, and the step
+        of the most. ``retraction_b = 1 − final / most``."""
+        reach = (ends[:, :, -1] - torch.as_tensor(self.cfg.base_b).to(ends)).norm(dim=-1)  # (T, B)
+        most, step = reach.max(0)
+        return {
+            "reach_b_max": float(most.mean()),
+            "reach_b_max_step": int(step[0]),
+            "reach_b_final": float(reach[-1].mean()),
+            "retraction_b": float((1 - reach[-1] / most).mean()),
         }
 
     def scene(self, data, t):

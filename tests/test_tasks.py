@@ -157,6 +157,8 @@ def test_two_agents_pursue_their_goals_and_track_each_other():
     dist_a, dist_b = job._distances(data["info/ends"][:1])
     assert m["min_dist_a"] < 0.5 * float(dist_a[0, 0]) and m["min_dist_b"] < 0.5 * float(dist_b[0, 0]), m
     assert m["belief_of_other_error_a"] < 20 and m["belief_of_other_error_b"] < 20, m
+    # the paper's behaviour: b first stretches toward a's hand, then retracts to touch it near its own elbow
+    assert 0 < m["reach_b_max_step"] < 100 and m["retraction_b"] > 0.4, m
 
 
 def test_agent_group_drives_each_members_joints_only():
