@@ -10,3 +10,5 @@ pi_extrinsic: 6.0
 pi_dynamics: 4.0
 attractor_gain: 1.0
 pi_limits: 10.0      # keep the believed angles inside the joint limits
+dt_action: 3.0
+pi_objects_vel: 4.0

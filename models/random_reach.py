@@ -39,9 +39,10 @@ class RandomReachConfig(IEArmConfig):
     target_limits_deg: ``(L, 2)`` ranges of the random postures whose hand positions are the targets.
     target_speed: speed of a moving target (plant units per step); target_box: half-side of its box.
     obstacle_fraction: where the obstacle sits on the hand–target line (``avoid``); obstacle_radius: its size.
-    substeps, pi_extrinsic, pi_dynamics, attractor_gain: a stiff IE link (``Π_e`` 6 instead of 0.75), a
-    stronger and more precise pull than the other IE tasks, integrated in 8 substeps: static reaches take
-    78 steps instead of 234 and moving targets are tracked within ~2.4 instead of ~27.
+    substeps, pi_extrinsic, pi_dynamics, attractor_gain, dt_action, pi_objects_vel: a stiff IE link
+    (``Π_e`` 6 instead of 0.75), a stronger and more precise pull, a faster reflex arc and a more trusted
+    target velocity than the other IE tasks, integrated in 8 substeps: static reaches take 72 steps
+    instead of 234 and moving targets are tracked within ~2.4 instead of ~27.
     success_tolerance: hand–target distance that counts as a success.
     """
 
@@ -53,6 +54,8 @@ class RandomReachConfig(IEArmConfig):
     pi_dynamics: float = 4.0
     attractor_gain: float = 1.0
     pi_limits: float = 10.0  # the ±180° joints: a belief past a limit leaves the hand behind
+    dt_action: float = 3.0  # a faster reflex arc
+    pi_objects_vel: float = 4.0  # trust the seen target velocity more
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
     mode: str = "static"
     target_limits_deg: list[list[float]] = dataclasses.field(

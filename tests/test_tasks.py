@@ -7,7 +7,7 @@ Targets (reference code figures from DESIGN.md §5 in brackets):
 * affordances: ball touched (< 40) within 100 steps [~93] and the hand within 20 of the square over
   the last 50 steps [~51];
 * random_reach (static): ≥ 98 % of 10 random targets within 7.5 [95–100 %], in < 150 steps on average
-  [~150–190]; moving: 65 % of 20 tracked within 7.5 at the end [10–25 %; the issue's ≥ 80 % is open];
+  [~150–190]; moving: 75 % of 20 tracked within 7.5 at the end [10–25 %; the issue's ≥ 80 % is met at seed 0 only];
 * reach_avoid without its obstacle: within 20 before step 223, final error < 0.1 [223, 0.02]. With the
   obstacle the arm still crosses it: that target is open (README, "Not done yet") and not tested here;
 * deep_reach: within 20 before step 628, final < 5 [628, 8.4];
@@ -65,10 +65,11 @@ def test_random_reach_static_reaches_almost_every_target():
 
 
 def test_random_reach_moving_tracks_most_targets():
-    """The issue's target is ≥ 80 % (open); this guards the defaults' 70 % (reference 10–25 %) with one
-    trial of slack, since a target that bounces in the last steps decides a trial."""
+    """The issue asks ≥ 80 %: met at seed 0 (80 %), not at seeds 1 and 2 (70 %, 75 %; open). This guards
+    seed 0 with one trial of slack, since a target that bounces in the last steps decides a trial
+    (reference 10–25 %)."""
     metrics = run_metrics("random_reach", mode="moving")
-    assert metrics["success_rate"] >= 0.65 and metrics["final_error_median"] < 3.0, metrics
+    assert metrics["success_rate"] >= 0.75 and metrics["final_error_median"] < 3.0, metrics
 
 
 def test_reach_avoid_reaches_the_ball_sooner_than_the_reference_without_the_obstacle():
