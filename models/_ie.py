@@ -209,7 +209,14 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
         extrinsic=extrinsic,
         batch_size=cfg.batch_size,
     )
-    agent = Agent([unit_i, unit_e], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.dt_action)
+    agent = Agent(
+        [unit_i, unit_e],
+        dt=cfg.dt,
+        sensors=SensorMap(sensors),
+        action_map=action_map,
+        dt_action=cfg.dt_action,
+        substeps=cfg.substeps,  # the stiff settings of some tasks need them however the agent is built
+    )
     plant = ArmWorld.from_body(
         body, dt=cfg.dt, objects=scene_specs(cfg), noise=proprio_noise(cfg), batch_size=cfg.batch_size, device=cfg.device
     )

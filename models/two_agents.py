@@ -142,7 +142,9 @@ def build_member(cfg: TwoAgentsConfig, prefix: str, own, own_abs_deg, other, oth
     # the proprioceptive likelihood reads the own joints only: the first n angles of the forest
     proprio.g = lambda x, v, n=n: x[:, 0, :n]
     sensors = SensorMap([proprio_sensor, Sensor("ends", names[1], "vision", scale=1 / scale)])
-    return Agent([unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+    return Agent(
+        [unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action, substeps=cfg.substeps
+    )
 
 
 @register_task

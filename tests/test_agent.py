@@ -196,3 +196,18 @@ def test_substeps_from_the_config_and_their_errors():
         build("reach")[1].substeps = 1.5
     with pytest.raises(ConfigError, match="substeps: the agent of task 'tmaze' takes no Euler steps"):
         record_task("tmaze", {"steps": 2, "substeps": 2})
+
+
+def test_per_agent_scene_checkpoint_loads_into_another_batch_size():
+    """``random_reach`` holds one initial cause per agent; its checkpoint restores into an agent built for
+    another batch, with the saved initial causes."""
+    _, agent, _ = build("random_reach", batch_size=3)
+    _, fresh, _ = build("random_reach", batch_size=2)
+    buffer = io.BytesIO()
+    torch.save(agent.state_dict(), buffer)
+    buffer.seek(0)
+    fresh.load_state_dict(torch.load(buffer))
+    unit, saved = fresh.units["extrinsic"], agent.units["extrinsic"]
+    assert torch.equal(unit.init_cause, saved.init_cause) and unit.init_cause.shape[0] == 3
+    fresh.reset()
+    assert torch.equal(unit.mu_v[:, 0], saved.init_cause)

@@ -136,8 +136,11 @@ def test_unit_construction_errors():
         "u", (1,), orders=2, cause_shape=(2,), cause_orders=2, init_cause=torch.tensor([[1.0, 2.0], [3.0, 4.0]]), batch_size=2
     )
     assert unit.mu_v[:, 0].tolist() == [[1.0, 2.0], [3.0, 4.0]]
+    other = Unit("w", (1,), batch_size=2)
+    agent = Agent([other, unit], dt=0.1)
     with pytest.raises(ValueError, match="unit 'u': init_cause holds 2 agents, cannot reset to 3"):
-        unit.reset(3)
+        agent.reset(3)
+    assert unit.mu_x.shape[0] == other.mu_x.shape[0] == 2 and unit.mu_v.shape[0] == 2  # nothing changed
     with pytest.raises(ValueError, match=r"unit 'u': init_cause of shape \(3, 2\) does not fit \(2, 2\)"):
         Unit("u", (1,), cause_shape=(2,), init_cause=torch.zeros(3, 2), batch_size=2)
 

@@ -274,6 +274,13 @@ def test_repulsion_acts_where_a_link_crosses_the_disc_and_shares_the_push_betwee
     v = torch.tensor([[[[2.0, 0.5]]]])
     f = rep(x, v)  # t = 1/4 again: 1/4 of the push on the end
     assert_close(f[0, 0, 0, :2], torch.tensor([0.0, -0.25]))
+    # an obstacle at (4.5, 0), nearest the elbow (4, 0): the first link's end (t = 1) takes the whole push
+    # 2 · 0.5 = 1 along −x; the second link (t = 0) leaves its start alone, so the elbow is pushed once
+    x[0, 0, 0, :2] = torch.tensor([4.0, 0.0])
+    x[0, 0, 1, :2] = torch.tensor([4.0, 4.0])
+    f = rep(x, torch.tensor([[[[4.5, 0.0]]]]))
+    assert_close(f[0, 0, 0, :2], torch.tensor([-1.0, 0.0]))
+    assert_close(f[0, 0, 1, :2], torch.zeros(2))
 
 
 def test_joint_limits_prior_is_a_one_sided_wall():

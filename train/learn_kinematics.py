@@ -158,7 +158,7 @@ def build_model(cfg: LearnKinematicsConfig, links: int, batch: int) -> tuple[Age
         extrinsic={"orders": 1, "likelihoods": {"vision": vision}},
         batch_size=batch,
     )
-    return Agent([unit_i, unit_e], dt=cfg.dt), ie
+    return Agent([unit_i, unit_e], dt=cfg.dt, substeps=cfg.substeps), ie
 
 
 def infer(agent: Agent, ie: PlanarIE, angles: torch.Tensor, positions: torch.Tensor, steps: int):
@@ -242,9 +242,10 @@ def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True) -> d
     init = [v / scale for v in (cfg.init_lengths or [float(np.mean(cfg.true_lengths))] * links)]
     agent, ie = build_model(dataclasses.replace(cfg, init_lengths=init), links, batch)
     agent.to(cfg.device)
-    weights = [p for p in [ie.weights] if p is not None]
-    others = [p for p in agent.parameters() if all(p is not w for w in weights)]
-    optimizer = torch.optim.Adam([{"params": others}, {"params": weights, "lr": cfg.lr_weights}], lr=cfg.lr)
+    groups = [{"params": [p for p in agent.parameters() if p is not ie.weights]}]
+    if ie.weights is not None:  # its own step size; absent otherwise, so older checkpoints still load
+        groups.append({"params": [ie.weights], "lr": cfg.lr_weights})
+    optimizer = torch.optim.Adam(groups, lr=cfg.lr)
     start_epoch = 0
     if cfg.resume:
         state = torch.load(cfg.resume, weights_only=False)

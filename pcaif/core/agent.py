@@ -117,6 +117,8 @@ class Agent(ResizableBuffers):
 
     def reset(self, batch_size: int | None = None) -> None:
         """Beliefs to their initial values, action to zero, sensors emptied."""
+        for unit in self.units.values():  # every unit can take the batch size before any changes
+            unit.check_reset(unit.batch_size if batch_size is None else batch_size)
         for unit in self.units.values():
             unit.reset(batch_size)
         self.sensors.reset()

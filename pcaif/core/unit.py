@@ -111,14 +111,14 @@ class Unit(ResizableBuffers):
         cause_shape: shape ``C`` of the hidden causes; ``None`` for a unit without causes.
         cause_orders: ``Kv ≥ 1``; ``Kv = 1`` is the static update of ``eq:v_update``, more orders make the
             cause a path that is updated like the states.
-        init_cause: initial 0th order of the causes: ``C``, or ``(B, *C)`` for one per agent.
+        init_cause: initial 0th order of the causes: ``C``, or ``(B, *C)`` (``B = batch_size``) for one per agent.
         cause_rate: scale of the gradient step of the causes (a time constant: the cause descends
             ``cause_rate`` times as fast as the states; the path's own motion ``D μ̃ᵥ`` is not scaled). Stiff causes, e.g. gains of large attractors,
             need a rate below 1 to stay stable at a given ``dt``.
         batch_size: number of independent agents ``B``.
     """
 
-    _resizable = ("mu_x", "mu_v")
+    _resizable = ("mu_x", "mu_v", "init_cause")
 
     def __init__(
         self,
@@ -178,16 +178,23 @@ class Unit(ResizableBuffers):
     def reset(self, batch_size: int | None = None, init_state: torch.Tensor | None = None) -> None:
         """Set the beliefs to their initial values: 0th order from ``init_state`` (``(B, *S)`` or ``S``)."""
         b = self.batch_size if batch_size is None else batch_size
+        self.check_reset(b)
         x0 = self.init_state if init_state is None else init_state.to(self.init_state)
         mu_x = torch.zeros((b, self.orders, *self.state_shape), dtype=x0.dtype, device=x0.device)
         mu_x[:, 0] = x0
         self.mu_x = mu_x
         if self.cause_shape is not None:
-            if self.init_cause.dim() > len(self.cause_shape) and self.init_cause.shape[0] != b:
-                raise ValueError(f"unit '{self.name}': init_cause holds {self.init_cause.shape[0]} agents, cannot reset to {b}")
             mu_v = torch.zeros((b, self.cause_orders, *self.cause_shape), dtype=x0.dtype, device=x0.device)
             mu_v[:, 0] = self.init_cause
             self.mu_v = mu_v
+
+    def check_reset(self, batch_size: int) -> None:
+        """Raise before anything changes if the unit cannot be reset to ``batch_size`` agents."""
+        per_agent = self.init_cause is not None and self.init_cause.dim() > len(self.cause_shape)
+        if per_agent and self.init_cause.shape[0] != batch_size:
+            raise ValueError(
+                f"unit '{self.name}': init_cause holds {self.init_cause.shape[0]} agents, cannot reset to {batch_size}"
+            )
 
     @property
     def batch_size(self) -> int:

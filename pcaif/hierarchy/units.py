@@ -172,7 +172,8 @@ class Repulsion(nn.Module):
     point to obstacle ``o`` is ``c = a + t (b − a)`` with ``t = clamp((o − a)·(b − a) / |b − a|², 0, 1)``.
     The push there is ``k (c − o)/|c − o| · max(0, 1 − |c − o| / r)``, shared between the two ends as a
     rigid link shares a force at ``c``: ``t`` of it moves the end, ``1 − t`` the start. So a long link
-    whose middle sweeps across an obstacle is pushed as soon as any part of it is inside the disc.
+    whose middle sweeps across an obstacle is pushed as soon as any part of it is inside the disc. A
+    joint is pushed once: a link whose closest point is its start (``t = 0``) leaves it to its parent.
 
     Args:
         obstacles: indices of the obstacle causes in ``ṽ (B, Kv, C, 2)``.
@@ -205,7 +206,8 @@ class Repulsion(nn.Module):
         t = (((obstacles - a) * d).sum(-1, keepdim=True) / d.square().sum(-1, keepdim=True).clamp_min(1e-12)).clamp(0, 1)
         diff = a + t * d - obstacles  # (B, L, O, 2): from each obstacle to each link's closest point
         dist = diff.norm(dim=-1, keepdim=True).clamp_min(1e-6)
-        push = self.gain * torch.relu(1 - dist / self.radius) * diff / dist
+        # a link whose closest point is its start (t = 0) leaves that joint to its parent, whose end it is
+        push = self.gain * torch.relu(1 - dist / self.radius) * diff / dist * (t > 0)
         at_end, at_start = (t * push).sum(2), ((1 - t) * push).sum(2)  # (B, L, 2)
         parents = self.parent_index - 1
         has_parent = parents >= 0  # a root link's start is the base, which does not move
