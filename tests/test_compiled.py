@@ -15,9 +15,9 @@ from tests.common import assert_close
 TOL = {"rtol": 1e-9, "atol": 1e-9}  # float64; op order differs between the paths
 
 
-def trajectories(task: str, steps: int, mode: str):
+def trajectories(task: str, steps: int, mode: str, **overrides):
     with default_dtype("float64"):
-        cfg = resolve_config(task, {"batch_size": 2, "dtype": "float64"})
+        cfg = resolve_config(task, {"batch_size": 2, "dtype": "float64", **overrides})
         agent, plant = get_task(task)(cfg).build()
         if mode == "functional":
             agent._compiled = agent._functional_update  # the pure function, not compiled
@@ -41,3 +41,12 @@ def test_compiled_update_equals_eager():
     compiled = trajectories("track", 20, "compiled")
     for key in ("mu_x/arm", "mu_v/arm", "action", "free_energy"):
         assert_close(compiled[key], eager[key], TOL, msg=key)
+
+
+def test_functional_update_with_substeps_equals_eager():
+    """An IE arm at 4 substeps: the functional path runs the same substeps as the eager one."""
+    eager = trajectories("kinematic_tree", 10, "eager")
+    func = trajectories("kinematic_tree", 10, "functional")
+    assert get_task("kinematic_tree")(resolve_config("kinematic_tree")).build()[0].substeps == 4
+    for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
+        assert_close(func[key], eager[key], TOL, msg=key)
