@@ -5,8 +5,8 @@ steps: 600
 lengths: [100.0, 140.0, 180.0, 80.0]
 init_deg: [90.0, 0.0, 0.0, 0.0]
 success_tolerance: 7.5
-substeps: 8          # Euler steps per plant step: keep the stiff IE link (pi_extrinsic 6) stable
-pi_extrinsic: 6.0
+substeps: 16         # Euler steps per plant step: keep the stiff IE link (pi_extrinsic 10) stable
+pi_extrinsic: 10.0
 pi_dynamics: 4.0
 attractor_gain: 1.0
 pi_limits: 10.0      # keep the believed angles inside the joint limits

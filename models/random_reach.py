@@ -40,17 +40,17 @@ class RandomReachConfig(IEArmConfig):
     target_speed: speed of a moving target (plant units per step); target_box: half-side of its box.
     obstacle_fraction: where the obstacle sits on the hand–target line (``avoid``); obstacle_radius: its size.
     substeps, pi_extrinsic, pi_dynamics, attractor_gain, dt_action, pi_objects_vel: a stiff IE link
-    (``Π_e`` 6 instead of 0.75), a stronger and more precise pull, a faster reflex arc and a more trusted
-    target velocity than the other IE tasks, integrated in 8 substeps: static reaches take 72 steps
-    instead of 234 and moving targets are tracked within ~2.4 instead of ~27.
+    (``Π_e`` 10 instead of 0.75), a stronger and more precise pull, a faster reflex arc and a more trusted
+    target velocity than the other IE tasks, integrated in 16 substeps: static reaches take 61 steps
+    instead of 234 and moving targets are tracked within ~1.6 instead of ~27.
     success_tolerance: hand–target distance that counts as a success.
     """
 
     steps: int = 600
     length_unit: float = 150.0
     batch_size: int = 20
-    substeps: int = 8  # eight Euler steps a plant step keep the stiff IE link below stable
-    pi_extrinsic: float = 6.0
+    substeps: int = 16  # sixteen Euler steps a plant step keep the stiff IE link below stable
+    pi_extrinsic: float = 10.0
     pi_dynamics: float = 4.0
     attractor_gain: float = 1.0
     pi_limits: float = 10.0  # the ±180° joints: a belief past a limit leaves the hand behind
@@ -115,7 +115,7 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
 @register_task
 class RandomReachTask(IEArmTask):
     name = "random_reach"
-    summary = "4-DoF IE arm: random reachable targets, one per batch element; --set mode=static|moving|avoid [moving, avoid open]"
+    summary = "4-DoF IE arm: random reachable targets, one per batch element; --set mode=static|moving|avoid [avoid open]"
     config_cls = RandomReachConfig
 
     def arm_config(self) -> RandomReachConfig:

@@ -7,7 +7,7 @@ Targets (reference code figures from DESIGN.md §5 in brackets):
 * affordances: ball touched (< 40) within 100 steps [~93] and the hand within 20 of the square over
   the last 50 steps [~51];
 * random_reach (static): ≥ 98 % of 10 random targets within 7.5 [95–100 %], in < 150 steps on average
-  [~150–190]; moving: 75 % of 20 tracked within 7.5 at the end [10–25 %; the issue's ≥ 80 % is met at seed 0 only];
+  [~150–190]; moving: ≥ 80 % of 20 tracked within 7.5 at the end [10–25 %];
 * reach_avoid without its obstacle: within 20 before step 223, final error < 0.1 [223, 0.02]. With the
   obstacle the arm still crosses it: that target is open (README, "Not done yet") and not tested here;
 * deep_reach: within 20 before step 628, final < 5 [628, 8.4];
@@ -64,12 +64,10 @@ def test_random_reach_static_reaches_almost_every_target():
     assert metrics["mean_steps_to_reach"] < 150, metrics  # the reference takes ~150–190
 
 
-def test_random_reach_moving_tracks_most_targets():
-    """The issue asks ≥ 80 %: met at seed 0 (80 %), not at seeds 1 and 2 (70 %, 75 %; open). This guards
-    seed 0 with one trial of slack, since a target that bounces in the last steps decides a trial
-    (reference 10–25 %)."""
+def test_random_reach_moving_tracks_at_least_80_percent():
+    """The issue asks ≥ 80 % (reference 10–25 %); seeds 0, 1, 2 give 95 %, 90 %, 90 %."""
     metrics = run_metrics("random_reach", mode="moving")
-    assert metrics["success_rate"] >= 0.75 and metrics["final_error_median"] < 3.0, metrics
+    assert metrics["success_rate"] >= 0.8 and metrics["final_error_median"] < 3.0, metrics
 
 
 def test_reach_avoid_reaches_the_ball_sooner_than_the_reference_without_the_obstacle():
