@@ -18,7 +18,7 @@ from torch import nn
 from pcaif import Agent, ArmWorld, Likelihood, ObjectSpec, Precision, Prior, Sensor, SensorMap
 from pcaif.config import ConfigError
 from pcaif.hierarchy import ExtrinsicAttractor, JointLimits, PlanarIE, Repulsion, SumDynamics, ie_units
-from pcaif.kinematics import BodySpec, LinkSpec, chain
+from pcaif.kinematics import BodySpec, LinkSpec, chain, closest_points_on_segments
 from pcaif.rollout import section
 
 from ._common import ArmTaskConfig, Task, first_step_within, proprio_noise, proprio_pathway, save_figure, subplots
@@ -225,9 +225,7 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
 
 def segment_clearance(joints_start: torch.Tensor, joints_end: torch.Tensor, point: torch.Tensor) -> torch.Tensor:
     """Distance from ``point (..., 2)`` to each segment ``[start, end] (..., L, 2)``: ``(..., L)``."""
-    d = joints_end - joints_start
-    t = ((point.unsqueeze(-2) - joints_start) * d).sum(-1) / d.square().sum(-1).clamp_min(1e-12)
-    closest = joints_start + t.clamp(0, 1).unsqueeze(-1) * d
+    _, closest = closest_points_on_segments(joints_start, joints_end, point.unsqueeze(-2))
     return (point.unsqueeze(-2) - closest).norm(dim=-1)
 
 

@@ -52,7 +52,7 @@ class HumanBodyConfig(IEArmConfig):
     substeps: int = 4  # a stiffer IE link (pi_extrinsic 3), stable in four Euler steps a plant step
     pi_extrinsic: float = 3.0
     reach_tolerance: float = 15.0
-    repulsion_gain: float = 4.0  # min_clearance 4.6 (gain 1: 0.7; without repulsion: -3.9)
+    repulsion_gain: float = 4.0  # min_clearance 8.4 (without repulsion: -3.9)
     links: list[dict] = dataclasses.field(default_factory=human)
     targets: list[dict] = dataclasses.field(
         default_factory=lambda: [

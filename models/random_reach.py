@@ -91,13 +91,13 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
     postures = torch.deg2rad(lim[:, 0] + u * (lim[:, 1] - lim[:, 0]))
     lengths, ancestors = torch.tensor(body.lengths, dtype=torch.float64), body.ancestors.double()
     goal = tree_forward_kinematics(postures, lengths, ancestors)[1][:, -1]  # (B, 2)
-    target = {"name": "target", "start": goal.tolist(), "link": -1}
     if cfg.mode == "moving":
         # the box must stay within reach: pull its centre toward the base until the far corners are
         # within 90 % of the arm's length (a target out of reach says nothing about tracking)
         room = 0.9 * float(lengths.sum()) - math.sqrt(2) * cfg.target_box
         goal = goal * (room / goal.norm(dim=-1, keepdim=True)).clamp(max=1.0)
-        target["start"] = goal.tolist()
+    target = {"name": "target", "start": goal.tolist(), "link": -1}
+    if cfg.mode == "moving":
         heading = 2 * math.pi * torch.rand(cfg.batch_size, generator=gen, dtype=torch.float64)
         velocity = cfg.target_speed * torch.stack([heading.cos(), heading.sin()], -1)
         target["velocity"] = velocity.tolist()

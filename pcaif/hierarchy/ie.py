@@ -75,10 +75,6 @@ class PlanarIE(nn.Module):
         """The link lengths of the roto-translations (with learned weights: the lengths they started from)."""
         return self.log_lengths.exp()
 
-    def transposed_weights(self) -> torch.Tensor:
-        """``[W₀, W_c, W_s]``, ``(L, 3, 4, 4)``, with ``T(θ)ᵀ = W₀ + cos θ W_c + sin θ W_s``."""
-        return self.weights if self.weights is not None else rototranslation_weights(self.lengths)
-
     def parent_frames(self, x_e: torch.Tensor) -> torch.Tensor:
         """``x_e⁽ᵖᵃʳᵉⁿᵗ⁽ʲ⁾⁾`` for every link: ``(B, E, L, 4)`` → ``(B, E, L, 4)`` (the base for roots)."""
         base = self.base.to(x_e).expand(*x_e.shape[:-2], 1, EXTRINSIC_DIM)

@@ -10,6 +10,7 @@ from torch.func import jvp
 
 from ..core.precision import Precision
 from ..core.unit import Prior, Unit
+from ..kinematics.planar import closest_points_on_segments
 from .ie import EXTRINSIC_DIM, PlanarIE
 
 __all__ = [
@@ -202,9 +203,8 @@ class Repulsion(nn.Module):
         ends = x[:, self.entity, :, :2]  # (B, L, 2)
         base = self.base.to(ends).expand_as(ends[:, :1])
         starts = torch.cat([base, ends], dim=1).index_select(1, self.parent_index)
-        a, d = starts.unsqueeze(2), (ends - starts).unsqueeze(2)  # (B, L, 1, 2)
-        t = (((obstacles - a) * d).sum(-1, keepdim=True) / d.square().sum(-1, keepdim=True).clamp_min(1e-12)).clamp(0, 1)
-        diff = a + t * d - obstacles  # (B, L, O, 2): from each obstacle to each link's closest point
+        t, closest = closest_points_on_segments(starts.unsqueeze(2), ends.unsqueeze(2), obstacles)  # (B, L, O, ·)
+        diff = closest - obstacles  # from each obstacle to each link's closest point
         dist = diff.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         # a link whose closest point is its start (t = 0) leaves that joint to its parent, whose end it is
         push = self.gain * torch.relu(1 - dist / self.radius) * diff / dist * (t > 0)
