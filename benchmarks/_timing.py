@@ -22,3 +22,17 @@ def time_rollout(agent, plant, steps: int, compiled: bool) -> tuple[float, float
         compile_s = time.perf_counter() - start
     rollout(agent, plant, WARMUP_STEPS, progress=False)
     return rollout(agent, plant, steps, progress=False).ms_per_step, compile_s
+
+
+def time_update(agent, plant, steps: int) -> float:
+    """ms per call of ``agent.update`` alone (the inference and action of one plant step, every substep),
+    on a fixed observation: the agent's own cost, without the plant, the sensors and the recording."""
+    rollout(agent, plant, WARMUP_STEPS, progress=False)
+    inputs, _ = agent.sensors.read(plant.observe()[0])
+    beliefs, action = agent.beliefs(), agent.action
+    for _ in range(WARMUP_STEPS):
+        agent.update(inputs, beliefs, action)
+    start = time.perf_counter()
+    for _ in range(steps):
+        agent.update(inputs, beliefs, action)
+    return 1000 * (time.perf_counter() - start) / steps

@@ -3,9 +3,14 @@
 The bodies of the Chapter 3 tasks: 4 links (``reach_avoid``, without its obstacle), 8 (``deep_reach``),
 23 (``human_body``, without its ball) and 28 (``kinematic_tree``), each reaching its targets. One
 perception–action cycle (sensors, one autograd step of the whole hierarchy, plant step), after warm-up,
-on the CPU, at batch 1 and 1024.
+on the CPU, at batch 1 and 1024; and the agent's update alone (every substep of one plant step, without
+the plant, the sensors and the recording).
 
-    python benchmarks/bench_ie.py [--steps 200] [--compile]
+A step is one Euler step of the whole hierarchy by default (``--substeps 1``, with the paper's
+``Π_e`` 0.75, which one step at dt 0.3 keeps stable), so that bodies compare at equal work; with
+``--substeps K`` every task runs ``K`` (its own ``Π_e``; the tasks' defaults are 1 to 16).
+
+    python benchmarks/bench_ie.py [--steps 200] [--compile] [--substeps 1]
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from __future__ import annotations
 import argparse
 
 import torch
-from _timing import time_rollout
+from _timing import time_rollout, time_update
 
 from models._ie import build_ie_arm
 from pcaif.runner import resolve_config
@@ -27,29 +32,37 @@ REFERENCE = {
 }
 
 
-def measure(links: int, batch: int, steps: int, compiled: bool) -> tuple[float, float]:
-    cfg = resolve_config(TASKS[links], {"batch_size": batch, "obstacles": []})
+def measure(links: int, batch: int, steps: int, compiled: bool, substeps: int) -> tuple[float, float, float, int]:
+    """``(ms per cycle, ms per agent update, compile s, substeps)``."""
+    stable = {"pi_extrinsic": 0.75} if substeps == 1 else {}  # the tasks' stiffer Π_e need their substeps
+    cfg = resolve_config(TASKS[links], {"batch_size": batch, "obstacles": [], "substeps": substeps, **stable})
     assert len(cfg.body()) == links
     agent, plant, _ = build_ie_arm(cfg)
-    return time_rollout(agent, plant, steps, compiled)
+    ms, compile_s = time_rollout(agent, plant, steps, compiled)
+    return ms, time_update(agent, plant, steps), compile_s, agent.substeps
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--compile", action="store_true", help="also measure the compiled update")
+    parser.add_argument("--substeps", type=int, default=1, help="Euler steps per plant step (default 1)")
     args = parser.parse_args(argv)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
     print(
-        f"{'mode':9s} {'links':>5s} {'task':15s} {'batch':>5s} {'ms/step':>9s} {'agent-steps/s':>14s} {'compile s':>9s}  reference ms/step"
+        f"{'mode':9s} {'links':>5s} {'task':15s} {'K':>2s} {'batch':>5s} {'ms/step':>9s} {'update ms':>9s} "
+        f"{'agent-steps/s':>14s} {'compile s':>9s}  reference ms/step"
     )
     for compiled in [False, True] if args.compile else [False]:
         for links, task in TASKS.items():
             for batch in (1, 1024):
-                ms, compile_s = measure(links, batch, args.steps, compiled)
+                ms, update_ms, compile_s, substeps = measure(links, batch, args.steps, compiled, args.substeps)
                 mode = "compiled" if compiled else "eager"
                 ref = REFERENCE.get(links, "") if batch == 1 else ""
-                print(f"{mode:9s} {links:5d} {task:15s} {batch:5d} {ms:9.3f} {1000 * batch / ms:14.0f} {compile_s:9.1f}  {ref}")
+                print(
+                    f"{mode:9s} {links:5d} {task:15s} {substeps:2d} {batch:5d} {ms:9.3f} {update_ms:9.3f} "
+                    f"{1000 * batch / ms:14.0f} {compile_s:9.1f}  {ref}"
+                )
 
 
 if __name__ == "__main__":

@@ -15,9 +15,9 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from pcaif import Agent, ArmWorld, Likelihood, ObjectSpec, Precision, Prior, Sensor, SensorMap
+from pcaif import Agent, ArmWorld, Constraint, Likelihood, ObjectSpec, Precision, Prior, Sensor, SensorMap
 from pcaif.config import ConfigError
-from pcaif.hierarchy import ExtrinsicAttractor, JointLimits, PlanarIE, Repulsion, SumDynamics, ie_units
+from pcaif.hierarchy import ExtrinsicAttractor, JointLimits, ObstacleDepth, PlanarIE, Repulsion, SumDynamics, ie_units
 from pcaif.kinematics import BodySpec, LinkSpec, chain, closest_points_on_segments
 from pcaif.rollout import section
 
@@ -45,6 +45,11 @@ class IEArmConfig(ArmTaskConfig):
     link_orders: 2 links the extrinsic velocities to the intrinsic ones too (``IELink``); 1 is the paper's.
     pi_limits: precision of a prior that keeps the believed angles inside the body's ``limits_deg``
     (:class:`~pcaif.hierarchy.JointLimits`); 0 leaves them unconstrained.
+    pi_obstacles: precision of a :class:`~pcaif.Constraint` that no link lies within ``obstacle_margin``
+    of an obstacle (:class:`~pcaif.hierarchy.ObstacleDepth`, measured on ``obstacle_sources``: the
+    extrinsic ``frames`` and/or the forward kinematics of the ``angles``); 0 (default) leaves it out, so
+    that only the repulsion acts. obstacle_orders: 2 also constrains the motion (the depth's rate of
+    change), with precision ``pi_obstacles_vel`` (0: ``pi_obstacles``).
     length_unit: plant units per model unit (0: the mean link length). Every extrinsic quantity is
     divided by it, so that a link's length in model units is about 1 and the IE gradient on an angle
     (``∝ l ε``) is as strong as the one on a position (``∝ ε``); with the total length as the unit the
@@ -76,6 +81,11 @@ class IEArmConfig(ArmTaskConfig):
     cause_rate: float = 1.0
     link_orders: int = 2
     pi_limits: float = 0.0
+    pi_obstacles: float = 0.0
+    obstacle_margin: float = 40.0
+    obstacle_sources: list[str] = dataclasses.field(default_factory=lambda: ["frames", "angles"])
+    obstacle_orders: int = 2
+    pi_obstacles_vel: float = 0.0
     length_unit: float = 0.0
     reach_tolerance: float = 20.0
 
@@ -85,6 +95,14 @@ class IEArmConfig(ArmTaskConfig):
             raise ConfigError(f"length_unit must be >= 0 (0: the mean link length), got {self.length_unit}")
         if self.pi_limits < 0:
             raise ConfigError(f"pi_limits must be >= 0 (0: no joint-limit prior), got {self.pi_limits}")
+        for key in ("pi_obstacles", "pi_obstacles_vel", "obstacle_margin"):
+            if getattr(self, key) < 0:
+                raise ConfigError(f"{key} must be >= 0, got {getattr(self, key)}")
+        if self.obstacle_orders not in (1, 2):
+            raise ConfigError(f"obstacle_orders must be 1 or 2, got {self.obstacle_orders}")
+        unknown = set(self.obstacle_sources) - set(ObstacleDepth.SOURCES)
+        if unknown or not self.obstacle_sources:
+            raise ConfigError(f"obstacle_sources must be some of {list(ObstacleDepth.SOURCES)}, got {self.obstacle_sources}")
         self.require_positive(
             "pi_extrinsic",
             "pi_vision",
@@ -184,7 +202,15 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
     objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
     dynamics = extrinsic_dynamics(cfg, ie, target_links, scale)
     dynamics.parts.extend(paths)
+    constraints = {}
+    if cfg.obstacles and cfg.pi_obstacles > 0:
+        radii = [(o.get("radius", OBSTACLE_RADIUS) + cfg.obstacle_margin) / scale for o in cfg.obstacles]
+        depth = ObstacleDepth(range(len(cfg.targets), len(names)), radii, ie, sources=cfg.obstacle_sources)
+        pi = torch.tensor([cfg.pi_obstacles, cfg.pi_obstacles_vel or cfg.pi_obstacles])[: cfg.obstacle_orders]
+        pi = Precision(pi.view(-1, 1, 1, 1) if cfg.obstacle_orders == 2 else pi[0], name="extrinsic/obstacles")
+        constraints["obstacles"] = Constraint(depth, pi, orders=cfg.obstacle_orders)
     extrinsic = {
+        "constraints": constraints,
         "likelihoods": {"vision": vision},
         "dynamics": dynamics,
         "dynamics_precision": extrinsic_dynamics_precision(cfg, links, target_links + [p.link for p in paths]),

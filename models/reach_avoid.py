@@ -4,8 +4,10 @@ Attraction and repulsion both act in the extrinsic frame (``pcaif.hierarchy``); 
 
 Status: the hand is within 20 of the ball from step 118 (final 0.13; reference: step 223, final 0.02),
 with ``Π_e`` 3 integrated in 4 substeps. It still crosses the square (``min_clearance`` < 0): the repulsion
-moves the extrinsic beliefs, but the IE link stays elastic, so the real arm (which follows the angles) lags
-the repelled frames, and pushes along a rigid link cannot be met by the angles at all.
+moves the extrinsic beliefs, but the real arm follows the angles (and their velocities), which lag the
+repelled frames. ``--set pi_obstacles=3 repulsion_gain=0`` (an obstacle constraint on the frames and on
+the angles' kinematics, ``ObstacleDepth``) keeps the arm out (clearance 10.7 in 600 steps), but the arm
+then rests on the square, 91 from the ball.
 """
 
 from __future__ import annotations

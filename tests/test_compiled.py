@@ -20,7 +20,7 @@ def trajectories(task: str, steps: int, mode: str, **overrides):
         cfg = resolve_config(task, {"batch_size": 2, "dtype": "float64", **overrides})
         agent, plant = get_task(task)(cfg).build()
         if mode == "functional":
-            agent._compiled = agent._functional_update  # the pure function, not compiled
+            agent._compiled = agent._functional_steps  # the pure function, not compiled
         elif mode == "compiled":
             agent.compile_update()
         rec = Recorder()
@@ -50,3 +50,24 @@ def test_functional_update_with_substeps_equals_eager():
     assert get_task("kinematic_tree")(resolve_config("kinematic_tree")).build()[0].substeps == 4
     for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
         assert_close(func[key], eager[key], TOL, msg=key)
+
+
+def test_compiled_substeps_are_one_graph_and_follow_changes():
+    """``substeps`` Euler steps run inside one compiled call; changing them afterwards takes effect."""
+    torch._dynamo.reset()
+    for substeps in (3, 2):
+        eager = trajectories("track", 8, "eager", substeps=substeps)
+        compiled = trajectories("track", 8, "compiled", substeps=substeps)
+        for key in ("mu_x/arm", "action", "free_energy"):
+            assert_close(compiled[key], eager[key], TOL, msg=f"{key} at {substeps} substeps")
+    with default_dtype("float64"):
+        cfg = resolve_config("track", {"batch_size": 2, "dtype": "float64", "substeps": 3})
+        agent, plant = get_task("track")(cfg).build()
+        agent.compile_update()
+        rollout(agent, plant, 2, progress=False)
+        beliefs = agent.beliefs()
+        inputs, _ = agent.sensors.read(plant.observe()[0])
+        agent.substeps = 1
+        one = agent.update(inputs, beliefs)
+        agent._compiled = None
+        assert_close(one.beliefs["arm"][0], agent.update(inputs, beliefs).beliefs["arm"][0], TOL, msg="after substeps = 1")

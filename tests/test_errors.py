@@ -158,6 +158,12 @@ def test_config_list_elements_device_and_links_are_checked():
         resolve_config("random_reach", {"pi_limits": -1.0})
     with pytest.raises(ConfigError, match="target_box 400.0 is too large for this arm"):
         resolve_config("random_reach", {"mode": "moving", "target_box": 400.0})
+    with pytest.raises(ConfigError, match="pi_obstacles must be >= 0"):
+        resolve_config("reach_avoid", {"pi_obstacles": -1.0})
+    with pytest.raises(ConfigError, match="obstacle_orders must be 1 or 2"):
+        resolve_config("reach_avoid", {"obstacle_orders": 3})
+    with pytest.raises(ConfigError, match=r"obstacle_sources must be some of \['frames', 'angles'\]"):
+        resolve_config("reach_avoid", {"obstacle_sources": ["joints"]})
     with pytest.raises(ConfigError, match="pi_limits: this task already has a prior over the angles"):
         get_task("keep_orientation")(resolve_config("keep_orientation", {"pi_limits": 1.0})).build()
 

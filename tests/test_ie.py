@@ -362,3 +362,88 @@ def test_link_attractor_pulls_one_link_to_another_and_not_the_other_way():
     assert torch.count_nonzero(f[0, 0, 1:]) == 0 and torch.count_nonzero(f[0, 0, 0, 2:]) == 0
     (grad,) = torch.autograd.grad(f.sum(), x)
     assert torch.count_nonzero(grad[0, 0, 2]) == 0
+
+
+def _one_link_beliefs(angle: float, obstacle: tuple[float, float], velocity: float = 0.0):
+    """Beliefs of a one-link arm (length 2) at ``angle``, its frame consistent, and one obstacle cause."""
+    ie = PlanarIE(chain([2.0], [0.0]))
+    theta = torch.tensor([[[[angle]], [[velocity]]]])  # (B, K, E, L)
+    frames = ie.chain_from_angles(theta[:, 0])  # (B, E, L, 4)
+    motion = torch.func.jvp(ie.chain_from_angles, (theta[:, 0],), (theta[:, 1],))[1]
+    mu_e = torch.stack([frames, motion], dim=1)  # (B, K, E, L, 4)
+    mu_v = torch.tensor(obstacle).view(1, 1, 1, 2)  # (B, Kv, C, 2)
+    return ie, {"intrinsic": (theta, None), "extrinsic": (mu_e, mu_v)}
+
+
+def test_obstacle_depth_is_the_radius_minus_the_distance_to_the_closest_point():
+    """A link from (0, 0) to (2, 0): an obstacle at (1, 0.5) with r = 1 is 0.5 from the point (1, 0), so
+    the depth is 0.5 (by hand) for the frames and for the angles' kinematics alike; one at (3, 0) with
+    r = 1.5 is 1 from the end, depth 0.5; one at (1, 2) is outside the disc, depth 0."""
+    from pcaif.hierarchy import ObstacleDepth
+
+    for obstacle, radius, expected in (((1.0, 0.5), 1.0, 0.5), ((3.0, 0.0), 1.5, 0.5), ((1.0, 2.0), 1.0, 0.0)):
+        ie, beliefs = _one_link_beliefs(0.0, obstacle)
+        depth = ObstacleDepth([0], [radius], ie)(beliefs)  # (B, sources, L, O)
+        assert depth.shape == (1, 2, 1, 1)
+        assert_close(depth, torch.full_like(depth, expected))
+
+
+def test_obstacle_constraint_gradients_and_motion_term_match_finite_differences():
+    """The constraint's energy is differentiated correctly (``gradcheck``), and its second order is the
+    derivative of the depth along the beliefs' motion: ``(c(μ + h μ') − c(μ − h μ')) / 2h``."""
+    from pcaif import Constraint, Precision
+    from pcaif.hierarchy import ObstacleDepth
+
+    ie, beliefs = _one_link_beliefs(0.3, (1.2, 0.9), velocity=0.7)
+    con = Constraint(ObstacleDepth([0], [1.0], ie), Precision(torch.tensor([3.0, 2.0]).view(2, 1, 1, 1)), orders=2)
+    err = con.error(beliefs)  # (B, 2, sources, L, O)
+    assert float(err[0, 0].min()) > 0  # inside the disc, so the check is not of a flat zero
+    h = 1e-6
+    moved = [
+        {n: (x + s * h * torch.cat([x[:, 1:], torch.zeros_like(x[:, :1])], 1), v) for n, (x, v) in beliefs.items()}
+        for s in (1, -1)
+    ]
+    fd = (con.fn(moved[0]) - con.fn(moved[1])) / (2 * h)
+    assert_close(err[:, 1], fd, GRADCHECK)
+    theta, mu_e = beliefs["intrinsic"][0].requires_grad_(), beliefs["extrinsic"][0].requires_grad_()
+    obstacle = beliefs["extrinsic"][1]
+
+    def energy(theta, mu_e):
+        return con.precision.energy(con.error({"intrinsic": (theta, None), "extrinsic": (mu_e, obstacle)}))
+
+    assert torch.autograd.gradcheck(energy, (theta, mu_e), eps=GRADCHECK["eps"], atol=GRADCHECK["atol"])
+
+
+def test_obstacle_constraint_pushes_the_angles_out_of_the_disc_and_leaves_the_obstacle_alone():
+    """Descending the energy of the angles' kinematics alone moves the link out of the disc, and the
+    obstacle belief gets no gradient (it is given)."""
+    from pcaif import Constraint, Precision
+    from pcaif.hierarchy import ObstacleDepth
+
+    ie, beliefs = _one_link_beliefs(0.3, (1.2, 0.9))
+    con = Constraint(ObstacleDepth([0], [1.0], ie, sources=["angles"]), Precision(1.0))
+    theta = beliefs["intrinsic"][0].clone().requires_grad_()
+    mu_v = beliefs["extrinsic"][1].clone().requires_grad_()
+    for _ in range(200):
+        e = con.precision.energy(con.error({"intrinsic": (theta, None), "extrinsic": (beliefs["extrinsic"][0], mu_v)}))
+        g_theta, g_v = torch.autograd.grad(e.sum(), (theta, mu_v), allow_unused=True)
+        assert g_v is None
+        theta = (theta - 0.5 * g_theta).detach().requires_grad_()
+    # the link rotates clockwise, away from the obstacle above it, until it is out of the disc
+    assert float(theta.detach()[0, 0, 0, 0]) < 0.3
+    assert float(con.fn({"intrinsic": (theta.detach(), None), "extrinsic": beliefs["extrinsic"]}).max()) < 1e-3
+
+
+def test_obstacle_depth_and_constraint_reject_bad_arguments():
+    from pcaif import Constraint, Precision
+    from pcaif.hierarchy import ObstacleDepth
+
+    ie = PlanarIE(chain([2.0], [0.0]))
+    with pytest.raises(ValueError, match="one radius > 0 per obstacle"):
+        ObstacleDepth([0, 1], [1.0], ie)
+    with pytest.raises(ValueError, match="one radius > 0"):
+        ObstacleDepth([0], [0.0], ie)
+    with pytest.raises(ValueError, match="sources must be some of"):
+        ObstacleDepth([0], [1.0], ie, sources=["joints"])
+    with pytest.raises(ValueError, match="orders must be 1 or 2"):
+        Constraint(lambda b: b, Precision(1.0), orders=3)

@@ -75,6 +75,17 @@ def test_reach_avoid_reaches_the_ball_sooner_than_the_reference_without_the_obst
     assert 0 <= metrics["steps_to_reach"] < 223 and metrics["final_error"] < 0.1, metrics
 
 
+def test_reach_avoid_obstacle_constraint_keeps_the_real_arm_out_of_the_square():
+    """With the obstacle constraint (``pi_obstacles``) the real arm never touches the square, where the
+    repulsion alone lets it cross (clearance −34). It does not reach the ball: it rests on the square
+    (README, "Not done yet"), so only the approach is checked: the hand ends nearer the ball than it started."""
+    job, data = run_task("reach_avoid", steps=200, pi_obstacles=3.0, repulsion_gain=0.0)
+    metrics = job.metrics(data)
+    assert metrics["min_clearance"] > 0, metrics
+    dist = data["info/ends"][:, 0, -1] - data["info/ball"][:, 0]
+    assert float(dist[-1].norm()) < 0.5 * float(dist[0].norm()), metrics
+
+
 def test_random_scenes_geometry():
     """Targets are reachable hand positions; an ``avoid`` obstacle sits on the hand–target segment;
     a ``moving`` target bounces in a box around its start."""

@@ -8,7 +8,7 @@ from .group import AgentGroup
 from .intention import Attractor, Intentions
 from .precision import Precision, gaussian_energy
 from .sensors import Sensor, SensorMap
-from .unit import Beliefs, Likelihood, Prior, Unit, generalized_prediction
+from .unit import Beliefs, Constraint, Likelihood, Prior, Unit, generalized_prediction
 
 __all__ = [
     "ActionMap",
@@ -23,6 +23,7 @@ __all__ = [
     "LinearActionMap",
     "Precision",
     "Prior",
+    "Constraint",
     "Sensor",
     "SensorMap",
     "StepOutput",

@@ -179,21 +179,39 @@ class Agent(ResizableBuffers):
         """
         beliefs = self.beliefs() if beliefs is None else beliefs
         action = self.action if action is None else action
-        substep = self._compiled if self._compiled is not None else self._eager_update
+        if self._compiled is not None:
+            return self._compiled(beliefs, inputs, action)
+        return self._run_substeps(self._eager_update, beliefs, inputs, action)
+
+    def _run_substeps(self, substep, beliefs: Beliefs, inputs: Inputs, action) -> Update:
         for _ in range(self.substeps):
             out = substep(beliefs, inputs, action)
             beliefs, action = out.beliefs, action if out.action is None else out.action
         return out
 
-    def compile_update(self, **compile_kwargs) -> Agent:
+    def _functional_steps(self, beliefs: Beliefs, inputs: Inputs, action) -> Update:
+        return self._run_substeps(self._functional_update, beliefs, inputs, action)
+
+    def compile_update(self, cpp_wrapper: bool = True, **compile_kwargs) -> Agent:
         """Use a ``torch.compile``-d, ``torch.func``-differentiated :meth:`update` from now on.
 
         The same equations as the eager path (one gradient of the summed free energy), written as a
-        pure function of ``(beliefs, inputs, action)``. The first steps pay the compilation (seconds);
-        afterwards a step costs a fraction of the eager one at small batch sizes. Returns ``self``.
+        pure function of ``(beliefs, inputs, action)``; the ``substeps`` Euler steps of one plant step are
+        unrolled into one graph, so a plant step is one call whatever their number. The first steps pay
+        the compilation (seconds); afterwards a step costs a fraction of the eager one at small batch
+        sizes. Changing ``substeps`` afterwards recompiles.
+
+        Args:
+            cpp_wrapper: let inductor call its kernels from C++ rather than Python (its ``cpp_wrapper``
+                option): a third less per call at batch 1, a slower first compilation.
+            compile_kwargs: passed to ``torch.compile``.
+
+        Returns:
+            ``self``.
         """
         # static shapes: a new batch size recompiles (jvp inside the graph does not trace with symbolic shapes)
-        self._compiled = torch.compile(self._functional_update, **{"dynamic": False, **compile_kwargs})
+        options = {"cpp_wrapper": cpp_wrapper, **compile_kwargs.pop("options", {})}
+        self._compiled = torch.compile(self._functional_steps, **{"dynamic": False, "options": options, **compile_kwargs})
         return self
 
     def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:

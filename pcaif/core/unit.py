@@ -10,10 +10,10 @@ from torch.func import jvp
 
 from .buffers import ResizableBuffers
 from .errors import check_tensor
-from .generalized import shift_by
+from .generalized import shift, shift_by
 from .precision import Precision, as_float_tensor
 
-__all__ = ["Unit", "Likelihood", "Prior", "Beliefs", "generalized_prediction"]
+__all__ = ["Unit", "Likelihood", "Prior", "Constraint", "Beliefs", "generalized_prediction"]
 
 #: ``{unit name: (mu_x (B, K, *S), mu_v (B, Kv, *C) or None)}``
 Beliefs = dict[str, tuple[torch.Tensor, torch.Tensor | None]]
@@ -87,6 +87,50 @@ class Prior(nn.Module):
         self.register_buffer("fixed", None if mean is None or callable(mean) else torch.as_tensor(mean))
 
 
+class Constraint(nn.Module):
+    r"""A prior that a function of the beliefs is zero: ``ε_c = c(beliefs)``, with precision ``Π_c``.
+
+    For constraints that are not a mean for the unit's own states: a body that stays out of an obstacle
+    (``c`` = how deep each link is inside it), a distance that should be kept. Its term ``con_<name>``,
+    ``½ ε_cᵀ Π_c ε_c − ½ log|Π_c|``, is differentiated with the others, so its gradient reaches every
+    belief ``c`` reads, in any unit.
+
+    With ``orders = 2`` the constraint also holds in motion: ``ε_c' = ċ``, the derivative of ``c`` along
+    the beliefs' own paths (``∂c/∂μ̃ · Dμ̃``, by ``torch.func.jvp``), is a second error. Where ``c`` is
+    active it stops the velocity beliefs that would deepen it, not only the positions; the motor
+    commands follow those velocities, so without it a constrained posture can be left behind by a
+    moving body.
+
+    Args:
+        fn: ``c(beliefs) -> (B, …)`` (every unit's beliefs, as for a linked :class:`Prior`); it should
+            read the 0th orders only.
+        precision: ``Π_c``; with two orders it may give each order its own value, ``(2, …)``.
+        orders: 1 or 2.
+    """
+
+    def __init__(self, fn: Callable[[Beliefs], torch.Tensor], precision: Precision, orders: int = 1):
+        super().__init__()
+        if orders not in (1, 2):
+            raise ValueError(f"constraint: orders must be 1 or 2, got {orders}")
+        self.fn, self.precision, self.orders = fn, precision, orders
+
+    def error(self, beliefs: Beliefs) -> torch.Tensor:
+        """``c`` ``(B, …)``, or ``[c, ċ]`` ``(B, 2, …)`` with two orders."""
+        if self.orders == 1:
+            return self.fn(beliefs)
+        keys = [(n, i) for n, pair in beliefs.items() for i, t in enumerate(pair) if t is not None]
+
+        def fn(*paths):
+            rebuilt = {n: list(pair) for n, pair in beliefs.items()}
+            for (n, i), path in zip(keys, paths, strict=True):
+                rebuilt[n][i] = path
+            return self.fn({n: tuple(pair) for n, pair in rebuilt.items()})
+
+        paths = tuple(beliefs[n][i] for n, i in keys)
+        c, dc = jvp(fn, paths, tuple(shift(p) for p in paths))
+        return torch.stack([c, dc], dim=1)
+
+
 class Unit(ResizableBuffers):
     r"""A continuous-time unit: beliefs over a path of hidden states ``μ̃ₓ`` and, optionally, hidden causes ``μ̃ᵥ``.
 
@@ -94,7 +138,8 @@ class Unit(ResizableBuffers):
 
     * ``prior_x``: ``ε_η,x = μₓ − ηₓ``; ``prior_v``: ``ε_η,v = μᵥ − ηᵥ``;
     * ``lik_<modality>``: ``ε_o = o − g(μₓ, μ̃ᵥ)`` for every order the observation carries;
-    * ``dynamics``: ``εₓ⁽ᵏ⁾ = μₓ⁽ᵏ⁺¹⁾ − f⁽ᵏ⁾(μₓ, μ̃ᵥ)`` for ``k < K − 1`` (``eq:eps_x``).
+    * ``dynamics``: ``εₓ⁽ᵏ⁾ = μₓ⁽ᵏ⁺¹⁾ − f⁽ᵏ⁾(μₓ, μ̃ᵥ)`` for ``k < K − 1`` (``eq:eps_x``);
+    * ``con_<name>``: ``ε_c = c(beliefs)`` for every :class:`Constraint`.
 
     The :class:`~pcaif.Agent` differentiates the sum of all terms to update the beliefs
     (``eq:hidden_update``, ``eq:v_update``).
@@ -108,6 +153,7 @@ class Unit(ResizableBuffers):
         dynamics_precision: ``Πₓ`` (required with ``dynamics``).
         likelihoods: ``{modality: Likelihood}``.
         prior_x, prior_v: optional :class:`Prior` over states and causes.
+        constraints: ``{name: Constraint}``, priors that functions of the beliefs are zero.
         cause_shape: shape ``C`` of the hidden causes; ``None`` for a unit without causes.
         cause_orders: ``Kv ≥ 1``; ``Kv = 1`` is the static update of ``eq:v_update``, more orders make the
             cause a path that is updated like the states.
@@ -132,6 +178,7 @@ class Unit(ResizableBuffers):
         likelihoods: Mapping[str, Likelihood] | None = None,
         prior_x: Prior | None = None,
         prior_v: Prior | None = None,
+        constraints: Mapping[str, Constraint] | None = None,
         cause_shape: Sequence[int] | None = None,
         cause_orders: int = 1,
         init_cause: torch.Tensor | float | None = None,
@@ -158,6 +205,7 @@ class Unit(ResizableBuffers):
         self.likelihoods = nn.ModuleDict(dict(likelihoods or {}))
         self.prior_x = prior_x
         self.prior_v = prior_v
+        self.constraints = nn.ModuleDict(dict(constraints or {}))
         self.register_buffer("init_state", self._initial(init_state, self.state_shape, "init_state"))
         self.register_buffer("init_cause", None)
         if self.cause_shape is not None:
@@ -240,6 +288,8 @@ class Unit(ResizableBuffers):
         if self.dynamics is not None:
             f = generalized_prediction(self.dynamics, mu_x, mu_v, self.orders - 1)  # (B, K-1, *S)
             terms["dynamics"] = self.dynamics_precision.energy(mu_x[:, 1:] - f)
+        for name, con in self.constraints.items():
+            terms[f"con_{name}"] = con.precision.energy(con.error(beliefs))
         return terms
 
     def observation_error(self, modality: str, mu_x, mu_v, inputs) -> torch.Tensor:

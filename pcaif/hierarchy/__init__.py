@@ -9,6 +9,7 @@ from .units import (
     JointLimits,
     LineAttractor,
     LinkAttractor,
+    ObstacleDepth,
     OrientationHold,
     Repulsion,
     SumDynamics,
@@ -16,5 +17,5 @@ from .units import (
 )
 
 __all__ = ["CircleAttractor", "EXTRINSIC_DIM", "ExtrinsicAttractor", "IELink", "LineAttractor", "OrientationHold", "PlanarIE"]
-__all__ += ["JointLimits", "LinkAttractor", "Repulsion", "SumDynamics", "ie_units"]
+__all__ += ["JointLimits", "LinkAttractor", "ObstacleDepth", "Repulsion", "SumDynamics", "ie_units"]
 __all__ += ["PerspectiveProjection"]

@@ -22,6 +22,7 @@ __all__ = [
     "CircleAttractor",
     "OrientationHold",
     "Repulsion",
+    "ObstacleDepth",
     "SumDynamics",
 ]
 
@@ -212,6 +213,73 @@ class Repulsion(nn.Module):
         parents = self.parent_index - 1
         has_parent = parents >= 0  # a root link's start is the base, which does not move
         return position_force(x, self.entity, at_end.index_add(1, parents[has_parent], at_start[:, has_parent]))
+
+
+class ObstacleDepth(nn.Module):
+    r"""How deep each link lies inside a disc around obstacle causes: the error of a :class:`~pcaif.Constraint`.
+
+    For link ``j``, the segment from its parent's position (or the base) to its own, and an obstacle
+    ``o`` (a hidden cause, taken as given), the depth is ``max(0, r − |c − o|)`` with ``c`` the segment's
+    point closest to ``o``. Its gradient pushes the segment's two ends away from the obstacle as a rigid
+    link shares a force at ``c`` (``t`` of it at the end, ``1 − t`` at the start).
+
+    The body is measured where the beliefs put it, in one or both of two ways (``sources``):
+
+    * ``"frames"``: the extrinsic beliefs ``μ_e``;
+    * ``"angles"``: the forward kinematics of the intrinsic beliefs, ``T`` applied along the chain from
+      the base (``PlanarIE.chain_from_angles``). The arm follows the angles, and the frames can stray
+      from them by as much as the IE link is elastic, so this is the body that must stay out.
+
+    Args:
+        obstacles: indices of the obstacle causes in ``ṽ (B, Kv, C, 2)``.
+        radii: ``r`` of each obstacle (model units): its size plus a margin.
+        ie: the body's transformations.
+        sources: ``("frames", "angles")`` or either one.
+        extrinsic, intrinsic: unit names; entity: whose links.
+    """
+
+    SOURCES = ("frames", "angles")
+
+    def __init__(
+        self,
+        obstacles: Sequence[int],
+        radii: Sequence[float],
+        ie: PlanarIE,
+        sources: Sequence[str] = SOURCES,
+        extrinsic: str = "extrinsic",
+        intrinsic: str = "intrinsic",
+        entity: int = 0,
+    ):
+        super().__init__()
+        obstacles, radii = list(obstacles), torch.as_tensor(radii, dtype=torch.get_default_dtype()).reshape(-1)
+        if len(radii) != len(obstacles) or not bool((radii > 0).all()):
+            raise ValueError(f"obstacle depth: need one radius > 0 per obstacle ({len(obstacles)}), got {radii.tolist()}")
+        unknown = set(sources) - set(self.SOURCES)
+        if unknown or not sources:
+            raise ValueError(f"obstacle depth: sources must be some of {self.SOURCES}, got {list(sources)}")
+        self.register_buffer("obstacles", torch.tensor(obstacles))
+        self.register_buffer("radii", radii)
+        self.ie, self.sources = ie, tuple(sources)
+        self.extrinsic, self.intrinsic, self.entity = extrinsic, intrinsic, entity
+
+    def depth(self, ends: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
+        """``(B, L, O)`` depths of the segments ending at ``ends (B, L, 2)`` for ``obstacles (B, 1, O, 2)``."""
+        base = self.ie.base[:2].to(ends).expand_as(ends[:, :1])
+        starts = torch.cat([base, ends], dim=1).index_select(1, self.ie.parent_index)
+        _, closest = closest_points_on_segments(starts.unsqueeze(2), ends.unsqueeze(2), obstacles)  # (B, L, O, 2)
+        dist = (closest - obstacles).square().sum(-1).clamp_min(1e-12).sqrt()  # a norm with a gradient at 0
+        return torch.relu(self.radii.to(dist) - dist)
+
+    def forward(self, beliefs) -> torch.Tensor:
+        mu_e, mu_v = beliefs[self.extrinsic]
+        obstacles = mu_v[:, 0].index_select(1, self.obstacles).detach().unsqueeze(1)  # (B, 1, O, 2)
+        out = []
+        if "frames" in self.sources:
+            out.append(self.depth(mu_e[:, 0, self.entity, :, :2], obstacles))
+        if "angles" in self.sources:
+            angles = beliefs[self.intrinsic][0][:, 0, self.entity]  # (B, L)
+            out.append(self.depth(self.ie.chain_from_angles(angles)[..., :2], obstacles))
+        return torch.stack(out, dim=1)  # (B, len(sources), L, O)
 
 
 class OrientationHold(nn.Module):
