@@ -206,9 +206,10 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
     if cfg.obstacles and cfg.pi_obstacles > 0:
         radii = [(o.get("radius", OBSTACLE_RADIUS) + cfg.obstacle_margin) / scale for o in cfg.obstacles]
         depth = ObstacleDepth(range(len(cfg.targets), len(names)), radii, ie, sources=cfg.obstacle_sources)
-        pi = torch.tensor([cfg.pi_obstacles, cfg.pi_obstacles_vel or cfg.pi_obstacles])[: cfg.obstacle_orders]
-        pi = Precision(pi.view(-1, 1, 1, 1) if cfg.obstacle_orders == 2 else pi[0], name="extrinsic/obstacles")
-        constraints["obstacles"] = Constraint(depth, pi, orders=cfg.obstacle_orders)
+        pi = cfg.pi_obstacles
+        if cfg.obstacle_orders == 2:  # (orders, sources, L, O): the motion term has its own precision
+            pi = torch.tensor([cfg.pi_obstacles, cfg.pi_obstacles_vel or cfg.pi_obstacles]).view(2, 1, 1, 1)
+        constraints["obstacles"] = Constraint(depth, Precision(pi, name="extrinsic/obstacles"), orders=cfg.obstacle_orders)
     extrinsic = {
         "constraints": constraints,
         "likelihoods": {"vision": vision},

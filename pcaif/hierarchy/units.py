@@ -262,10 +262,10 @@ class ObstacleDepth(nn.Module):
         self.ie, self.sources = ie, tuple(sources)
         self.extrinsic, self.intrinsic, self.entity = extrinsic, intrinsic, entity
 
-    def depth(self, ends: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
-        """``(B, L, O)`` depths of the segments ending at ``ends (B, L, 2)`` for ``obstacles (B, 1, O, 2)``."""
-        base = self.ie.base[:2].to(ends).expand_as(ends[:, :1])
-        starts = torch.cat([base, ends], dim=1).index_select(1, self.ie.parent_index)
+    def depth(self, frames: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
+        """``(B, L, O)`` depths of the links of ``frames (B, L, 4)`` (each from its parent's frame, or the
+        base) for ``obstacles (B, 1, O, 2)``."""
+        starts, ends = self.ie.parent_frames(frames)[..., :2], frames[..., :2]
         _, closest = closest_points_on_segments(starts.unsqueeze(2), ends.unsqueeze(2), obstacles)  # (B, L, O, 2)
         dist = (closest - obstacles).square().sum(-1).clamp_min(1e-12).sqrt()  # a norm with a gradient at 0
         return torch.relu(self.radii.to(dist) - dist)
@@ -275,10 +275,10 @@ class ObstacleDepth(nn.Module):
         obstacles = mu_v[:, 0].index_select(1, self.obstacles).detach().unsqueeze(1)  # (B, 1, O, 2)
         out = []
         if "frames" in self.sources:
-            out.append(self.depth(mu_e[:, 0, self.entity, :, :2], obstacles))
+            out.append(self.depth(mu_e[:, 0, self.entity], obstacles))
         if "angles" in self.sources:
             angles = beliefs[self.intrinsic][0][:, 0, self.entity]  # (B, L)
-            out.append(self.depth(self.ie.chain_from_angles(angles)[..., :2], obstacles))
+            out.append(self.depth(self.ie.chain_from_angles(angles), obstacles))
         return torch.stack(out, dim=1)  # (B, len(sources), L, O)
 
 
