@@ -12,3 +12,6 @@ attractor_gain: 1.0
 pi_limits: 10.0      # keep the believed angles inside the joint limits
 dt_action: 3.0
 pi_objects_vel: 4.0
+plan_path: true      # avoid mode: plan a path of postures around the obstacle, then follow it
+pi_plan: 10.0
+plan_speed: 0.4

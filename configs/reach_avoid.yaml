@@ -4,3 +4,7 @@ init_deg: [90.0, 0.0, 0.0, 0.0]
 steps: 400
 substeps: 4
 pi_extrinsic: 3.0
+plan_path: true      # plan a path of postures around the square before moving, and follow it
+pi_plan: 4.0
+plan_speed: 0.4      # radians per unit time along the path
+plan_margin: 30.0    # the path keeps every link this far from the square's edge

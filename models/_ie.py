@@ -17,7 +17,18 @@ from torch import nn
 
 from pcaif import Agent, ArmWorld, Constraint, Likelihood, ObjectSpec, Precision, Prior, Sensor, SensorMap
 from pcaif.config import ConfigError
-from pcaif.hierarchy import ExtrinsicAttractor, JointLimits, ObstacleDepth, PlanarIE, Repulsion, SumDynamics, ie_units
+from pcaif.hierarchy import (
+    ExtrinsicAttractor,
+    JointLimits,
+    ObstacleDepth,
+    PlanarIE,
+    PosturePath,
+    PosturePlan,
+    PosturePlanner,
+    Repulsion,
+    SumDynamics,
+    ie_units,
+)
 from pcaif.kinematics import BodySpec, LinkSpec, chain, closest_points_on_segments
 from pcaif.rollout import section
 
@@ -50,6 +61,12 @@ class IEArmConfig(ArmTaskConfig):
     extrinsic ``frames`` and/or the forward kinematics of the ``angles``); 0 (default) leaves it out, so
     that only the repulsion acts. obstacle_orders: 2 also constrains the motion (the depth's rate of
     change), with precision ``pi_obstacles_vel`` (0: ``pi_obstacles``).
+    plan_path: plan a path of postures around the obstacles before moving (:class:`~pcaif.hierarchy.PosturePlanner`,
+    from the initial beliefs about the target and the obstacles; one target) and follow it with the
+    intrinsic unit's dynamics (:class:`~pcaif.hierarchy.PosturePath`, precision ``pi_plan``, speed
+    ``plan_speed`` radians per unit time, gain ``plan_gain``) instead of the extrinsic attractor. The path keeps every
+    link ``plan_margin`` (plant units) from the obstacles' edges; plan_waypoints, plan_samples,
+    plan_restarts, plan_iters: its steps, the postures checked per step, its starting paths and Adam steps.
     length_unit: plant units per model unit (0: the mean link length). Every extrinsic quantity is
     divided by it, so that a link's length in model units is about 1 and the IE gradient on an angle
     (``∝ l ε``) is as strong as the one on a position (``∝ ε``); with the total length as the unit the
@@ -86,6 +103,15 @@ class IEArmConfig(ArmTaskConfig):
     obstacle_sources: list[str] = dataclasses.field(default_factory=lambda: ["frames", "angles"])
     obstacle_orders: int = 2
     pi_obstacles_vel: float = 0.0
+    plan_path: bool = False
+    plan_margin: float = 30.0
+    plan_speed: float = 0.1
+    plan_gain: float = 1.0
+    pi_plan: float = 1.0
+    plan_waypoints: int = 40
+    plan_samples: int = 6
+    plan_restarts: int = 12
+    plan_iters: int = 300
     length_unit: float = 0.0
     reach_tolerance: float = 20.0
 
@@ -103,6 +129,14 @@ class IEArmConfig(ArmTaskConfig):
         unknown = set(self.obstacle_sources) - set(ObstacleDepth.SOURCES)
         if unknown or not self.obstacle_sources:
             raise ConfigError(f"obstacle_sources must be some of {list(ObstacleDepth.SOURCES)}, got {self.obstacle_sources}")
+        if self.plan_path and self.obstacles and len(self.targets) != 1:
+            raise ConfigError(f"plan_path: plans a path to one target, got {len(self.targets)} targets")
+        for key in ("plan_waypoints", "plan_samples", "plan_restarts", "plan_iters"):
+            if not isinstance(getattr(self, key), int) or getattr(self, key) < 1:
+                raise ConfigError(f"{key} must be an integer >= 1, got {getattr(self, key)!r}")
+        if self.plan_margin < 0:
+            raise ConfigError(f"plan_margin must be >= 0, got {self.plan_margin}")
+        self.require_positive("plan_speed", "plan_gain", "pi_plan")
         self.require_positive(
             "pi_extrinsic",
             "pi_vision",
@@ -146,10 +180,12 @@ class IEArmConfig(ArmTaskConfig):
         return chain(self.lengths, self.init_deg, self.limits_deg or None)
 
 
-def extrinsic_dynamics(cfg: IEArmConfig, ie: PlanarIE, target_links: list[int], scale: float) -> SumDynamics:
-    """Attraction of the chosen links to the targets, repulsion of every link from each obstacle."""
+def extrinsic_dynamics(
+    cfg: IEArmConfig, ie: PlanarIE, target_links: list[int], scale: float, attract: bool = True
+) -> SumDynamics:
+    """Attraction of the chosen links to the targets (unless not ``attract``), repulsion of every link from each obstacle."""
     parts = []
-    if cfg.targets:
+    if cfg.targets and attract:
         parts.append(ExtrinsicAttractor(target_links, cfg.attractor_gain, max_speed=cfg.attractor_max_speed or None))
     for k, obstacle in enumerate(cfg.obstacles):
         radius = (obstacle.get("radius", OBSTACLE_RADIUS) + cfg.repulsion_margin) / scale
@@ -163,6 +199,34 @@ def extrinsic_dynamics_precision(cfg: IEArmConfig, links: int, target_links: lis
     pi[..., 2:] = cfg.pi_dynamics_orientation
     pi[0, 0, sorted({j for j in target_links if j >= 0}), :2] = cfg.pi_dynamics
     return Precision(pi, name="extrinsic/dynamics")
+
+
+def plan_posture_path(cfg: IEArmConfig, ie: PlanarIE, link: int, causes: torch.Tensor) -> PosturePlan:
+    """The path of postures of ``cfg.plan_path``: from the initial angles to ``link`` on the target, around
+    the obstacles, all in model units; ``causes (B or 1, C, 2)`` are the initial beliefs about the target
+    (first) and the obstacles (after it)."""
+    body, scale, batch = cfg.body(), cfg.unit_length(), cfg.batch_size
+    limits = torch.deg2rad(torch.tensor(body.limits_deg, dtype=torch.float64))
+    radii = [o.get("radius", OBSTACLE_RADIUS) / scale for o in cfg.obstacles]
+    planner = PosturePlanner(
+        ie.double(),
+        link,
+        radii,
+        cfg.plan_margin / scale,
+        limits[:, 0],
+        limits[:, 1],
+        waypoints=cfg.plan_waypoints,
+        samples=cfg.plan_samples,
+        restarts=cfg.plan_restarts,
+        iters=cfg.plan_iters,
+        seed=cfg.seed,
+    )
+    causes = causes.double().expand(batch, -1, -1)
+    start = torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)).expand(batch, -1)
+    try:
+        return planner(start, causes[:, 0], causes[:, 1:])
+    finally:
+        ie.float()
 
 
 def scene_specs(cfg: IEArmConfig) -> list[ObjectSpec]:
@@ -200,7 +264,12 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
     pi_objects = torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1)
     objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
-    dynamics = extrinsic_dynamics(cfg, ie, target_links, scale)
+    plan = None
+    if cfg.plan_path and cfg.obstacles:
+        starts = torch.stack([torch.as_tensor(o["start"]).reshape(-1, 2) for o in cfg.targets + cfg.obstacles], 1) / scale
+        plan = plan_posture_path(cfg, ie, target_links[0], starts)
+    # a planned path moves the angles: the extrinsic attractor would pull the hand straight at the target
+    dynamics = extrinsic_dynamics(cfg, ie, target_links, scale, attract=plan is None)
     dynamics.parts.extend(paths)
     constraints = {}
     if cfg.obstacles and cfg.pi_obstacles > 0:
@@ -214,7 +283,9 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
         "constraints": constraints,
         "likelihoods": {"vision": vision},
         "dynamics": dynamics,
-        "dynamics_precision": extrinsic_dynamics_precision(cfg, links, target_links + [p.link for p in paths]),
+        "dynamics_precision": extrinsic_dynamics_precision(
+            cfg, links, (target_links if plan is None else []) + [p.link for p in paths]
+        ),
     }
     sensors = [proprio_sensor, Sensor("ends", "extrinsic", "vision", scale=1 / scale)]
     if names:  # hidden causes: the objects' positions, seen by vision
@@ -227,12 +298,16 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
         extrinsic["likelihoods"]["objects"] = objects
         extrinsic |= {"cause_shape": (len(names), 2), "cause_orders": 2, "cause_rate": cfg.cause_rate, "init_cause": starts}
         sensors.append(Sensor(names, "extrinsic", "objects", orders=2, dt=cfg.dt, scale=1 / scale, stack=True))
+    follow = {}
+    if plan is not None:
+        follower = PosturePath(plan.waypoints.float(), cfg.plan_speed, cfg.plan_gain)
+        follow = {"dynamics": follower, "dynamics_precision": Precision(cfg.pi_plan, name="intrinsic/plan")}
     unit_i, unit_e = ie_units(
         ie,
         torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),  # (1, L)
         Precision(cfg.pi_extrinsic, name="extrinsic/ie"),
         link_orders=cfg.link_orders,
-        intrinsic={"likelihoods": {"proprio": proprio}, "prior_x": intrinsic_prior},
+        intrinsic={"likelihoods": {"proprio": proprio}, "prior_x": intrinsic_prior} | follow,
         extrinsic=extrinsic,
         batch_size=cfg.batch_size,
     )

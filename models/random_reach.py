@@ -8,7 +8,8 @@ is the hand position of a random posture inside ``target_limits_deg``, so it is 
   of half-side ``target_box`` around its start; a start whose box would leave 90 % of the arm's reach is
   moved toward the base until it does not;
 * ``avoid``: a static obstacle sits on the straight line from the hand to the target, at
-  ``obstacle_fraction`` of the way.
+  ``obstacle_fraction`` of the way (a trial whose obstacle would touch the arm in its start posture is
+  drawn again); the agent plans a path of postures around it (``plan_path``).
 
 ``success_rate``: the fraction of trials whose hand ends within ``success_tolerance`` of the target
 (and, with an obstacle, never touched it); ``mean_steps_to_reach``: over the successful trials, the first
@@ -27,7 +28,7 @@ from pcaif.config import ConfigError
 from pcaif.kinematics import tree_forward_kinematics
 
 from ._common import first_step_within, save_figure, subplots
-from ._ie import IEArmConfig, IEArmTask, obstacle_clearance
+from ._ie import IEArmConfig, IEArmTask, obstacle_clearance, segment_clearance
 
 MODES = ("static", "moving", "avoid")
 
@@ -43,6 +44,10 @@ class RandomReachConfig(IEArmConfig):
     (``Π_e`` 10 instead of 0.75), a stronger and more precise pull, a faster reflex arc and a more trusted
     target velocity than the other IE tasks, integrated in 16 substeps: static reaches take 61 steps
     instead of 234 and moving targets are tracked within ~1.6 instead of ~27.
+    plan_path, pi_plan, plan_speed: with an obstacle (``avoid``) the agent plans a path of postures around
+    it from its initial beliefs (:class:`~pcaif.hierarchy.PosturePlanner`) and its angles follow it
+    (:class:`~pcaif.hierarchy.PosturePath`): the obstacle sits in the middle of the hand's straight way,
+    where attraction and repulsion alone balance (18–20 collisions in 20 trials).
     success_tolerance: hand–target distance that counts as a success.
     """
 
@@ -56,6 +61,9 @@ class RandomReachConfig(IEArmConfig):
     pi_limits: float = 10.0  # the ±180° joints: a belief past a limit leaves the hand behind
     dt_action: float = 3.0  # a faster reflex arc
     pi_objects_vel: float = 4.0  # trust the seen target velocity more
+    plan_path: bool = True  # with an obstacle (avoid): plan a path of postures around it, then follow it
+    pi_plan: float = 10.0
+    plan_speed: float = 0.4
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
     mode: str = "static"
     target_limits_deg: list[list[float]] = dataclasses.field(
@@ -83,14 +91,36 @@ class RandomReachConfig(IEArmConfig):
 
 
 def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
-    """Targets (and obstacles) of every trial, drawn from a generator seeded by ``cfg.seed``."""
+    """Targets (and obstacles) of every trial, drawn from a generator seeded by ``cfg.seed``.
+
+    In ``avoid`` mode a trial whose obstacle would touch the arm in its start posture (a collision before
+    any move) is drawn again, up to 100 times.
+    """
     gen = torch.Generator().manual_seed(cfg.seed)
     body = cfg.body()
     lim = torch.tensor(cfg.target_limits_deg, dtype=torch.float64)
-    u = torch.rand((cfg.batch_size, len(body)), generator=gen, dtype=torch.float64)
-    postures = torch.deg2rad(lim[:, 0] + u * (lim[:, 1] - lim[:, 0]))
     lengths, ancestors = torch.tensor(body.lengths, dtype=torch.float64), body.ancestors.double()
-    goal = tree_forward_kinematics(postures, lengths, ancestors)[1][:, -1]  # (B, 2)
+    start_joints = tree_forward_kinematics(torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)), lengths, ancestors)
+    start_joints = torch.cat([torch.zeros(1, 2, dtype=torch.float64), start_joints[1]])  # (L + 1, 2)
+    start = start_joints[-1]
+
+    def draw(n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        u = torch.rand((n, len(body)), generator=gen, dtype=torch.float64)
+        postures = torch.deg2rad(lim[:, 0] + u * (lim[:, 1] - lim[:, 0]))
+        goal = tree_forward_kinematics(postures, lengths, ancestors)[1][:, -1]  # (n, 2)
+        return goal, start + cfg.obstacle_fraction * (goal - start)
+
+    goal, centre = draw(cfg.batch_size)
+    if cfg.mode == "avoid":
+        parents = torch.tensor(body.parents) + 1
+        for _ in range(100):
+            clear = segment_clearance(start_joints[parents], start_joints[1:], centre).min(-1).values - cfg.obstacle_radius
+            bad = (clear <= 0).nonzero().flatten()
+            if len(bad) == 0:
+                break
+            goal[bad], centre[bad] = draw(len(bad))
+        else:
+            raise ConfigError("random_reach: could not draw obstacles clear of the start posture in 100 tries")
     if cfg.mode == "moving":
         # the box must stay within reach: pull its centre toward the base until the far corners are
         # within 90 % of the arm's length (a target out of reach says nothing about tracking)
@@ -104,10 +134,6 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
         target["bounds"] = torch.cat([goal - cfg.target_box, goal + cfg.target_box], -1).tolist()
     obstacles = []
     if cfg.mode == "avoid":
-        start = tree_forward_kinematics(torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)), lengths, ancestors)[1][
-            -1
-        ]
-        centre = start + cfg.obstacle_fraction * (goal - start)
         obstacles.append({"name": "obstacle", "start": centre.tolist(), "radius": cfg.obstacle_radius})
     return [target], obstacles
 
@@ -115,7 +141,7 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
 @register_task
 class RandomReachTask(IEArmTask):
     name = "random_reach"
-    summary = "4-DoF IE arm: random reachable targets, one per batch element; --set mode=static|moving|avoid [avoid open]"
+    summary = "4-DoF IE arm: random reachable targets, one per batch element; --set mode=static|moving|avoid"
     config_cls = RandomReachConfig
 
     def arm_config(self) -> RandomReachConfig:

@@ -52,6 +52,15 @@ def test_functional_update_with_substeps_equals_eager():
         assert_close(func[key], eager[key], TOL, msg=key)
 
 
+def test_functional_update_follows_a_planned_path_as_eager():
+    """``reach_avoid``'s intrinsic dynamics follow a planned path (argmin, searchsorted, gather): the
+    functional path computes them as the eager one does."""
+    eager = trajectories("reach_avoid", 10, "eager", plan_iters=20)
+    func = trajectories("reach_avoid", 10, "functional", plan_iters=20)
+    for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
+        assert_close(func[key], eager[key], TOL, msg=key)
+
+
 def test_compiled_substeps_are_one_graph_and_follow_changes():
     """``substeps`` Euler steps run inside one compiled call; changing them afterwards takes effect."""
     torch._dynamo.reset()

@@ -164,6 +164,15 @@ def test_config_list_elements_device_and_links_are_checked():
         resolve_config("reach_avoid", {"obstacle_orders": 3})
     with pytest.raises(ConfigError, match=r"obstacle_sources must be some of \['frames', 'angles'\]"):
         resolve_config("reach_avoid", {"obstacle_sources": ["joints"]})
+    two_targets = [{"name": "a", "start": [1.0, 1.0]}, {"name": "b", "start": [2.0, 1.0]}]
+    with pytest.raises(ConfigError, match="plan_path: plans a path to one target, got 2 targets"):
+        resolve_config("reach_avoid", {"targets": two_targets})
+    with pytest.raises(ConfigError, match="plan_waypoints must be an integer >= 1, got 0"):
+        resolve_config("reach_avoid", {"plan_waypoints": 0})
+    with pytest.raises(ConfigError, match="plan_margin must be >= 0"):
+        resolve_config("reach_avoid", {"plan_margin": -5.0})
+    with pytest.raises(ConfigError, match="plan_speed"):
+        resolve_config("reach_avoid", {"plan_speed": 0.0})
     with pytest.raises(ConfigError, match="pi_limits: this task already has a prior over the angles"):
         get_task("keep_orientation")(resolve_config("keep_orientation", {"pi_limits": 1.0})).build()
 

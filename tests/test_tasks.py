@@ -8,8 +8,9 @@ Targets (reference code figures from DESIGN.md §5 in brackets):
   the last 50 steps [~51];
 * random_reach (static): ≥ 98 % of 10 random targets within 7.5 [95–100 %], in < 150 steps on average
   [~150–190]; moving: ≥ 80 % of 20 tracked within 7.5 at the end [10–25 %];
-* reach_avoid without its obstacle: within 20 before step 223, final error < 0.1 [223, 0.02]. With the
-  obstacle the arm still crosses it: that target is open (README, "Not done yet") and not tested here;
+* reach_avoid: within 20 before step 223, final error < 0.1 [223, 0.02], with or without its obstacle;
+  with it, no link touches the square (planned path), and the obstacle constraint alone keeps it off too;
+* random_reach avoid: ≥ 95 % of 10 trials reached without touching the obstacle [80–90 %];
 * deep_reach: within 20 before step 628, final < 5 [628, 8.4];
 * kinematic_tree: all four tips within 15 before step 4608 [4608] (in 400 steps);
 * human_body: all three within 15 before step 3225 [3225, reaching only], never touching the ball;
@@ -76,14 +77,29 @@ def test_reach_avoid_reaches_the_ball_sooner_than_the_reference_without_the_obst
 
 
 def test_reach_avoid_obstacle_constraint_keeps_the_real_arm_out_of_the_square():
-    """With the obstacle constraint (``pi_obstacles``) the real arm never touches the square, where the
-    repulsion alone lets it cross (clearance −34). It does not reach the ball: it rests on the square
-    (README, "Not done yet"), so only the approach is checked: the hand ends nearer the ball than it started."""
-    job, data = run_task("reach_avoid", steps=200, pi_obstacles=3.0, repulsion_gain=0.0)
+    """Without the planned path, the obstacle constraint (``pi_obstacles``) keeps the real arm off the
+    square, where the repulsion alone lets it cross (clearance −34). It does not reach the ball: it rests on
+    the square, so only the approach is checked: the hand ends nearer the ball than it started."""
+    job, data = run_task("reach_avoid", steps=200, plan_path=False, pi_obstacles=3.0, repulsion_gain=0.0)
     metrics = job.metrics(data)
     assert metrics["min_clearance"] > 0, metrics
     dist = data["info/ends"][:, 0, -1] - data["info/ball"][:, 0]
     assert float(dist[-1].norm()) < 0.5 * float(dist[0].norm()), metrics
+
+
+def test_reach_avoid_goes_round_the_square_and_reaches_sooner_than_the_reference():
+    """The planned path of postures: within 20 of the ball before the reference's step 223, final error
+    below 0.1, and no link ever touches the square (measured: step 66, 0.012, clearance 20.2)."""
+    metrics = run_metrics("reach_avoid", steps=150)
+    assert 0 <= metrics["steps_to_reach"] < 223 and metrics["final_error"] < 0.1, metrics
+    assert metrics["min_clearance"] > 0, metrics
+
+
+def test_random_reach_avoid_reaches_round_every_obstacle():
+    """``avoid``: the issue asks ≥ 95 % (reference 80–90 %); 10 trials in 200 steps must all succeed (reach
+    within 7.5 and never touch the obstacle). Seeds 0, 1, 2 with 20 trials in 600 steps: 100 % each."""
+    metrics = run_metrics("random_reach", mode="avoid", batch_size=10, steps=200)
+    assert metrics["success_rate"] >= 0.95 and metrics["collisions"] == 0, metrics
 
 
 def test_random_scenes_geometry():

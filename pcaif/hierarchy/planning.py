@@ -1,0 +1,306 @@
+r"""Paths of postures around obstacles, and an intrinsic attractor that follows one.
+
+An extrinsic attractor pulls the hand straight at its target and a repulsion (or an obstacle
+:class:`~pcaif.Constraint`) pushes the links out of the obstacles: a greedy descent of one potential,
+which stops wherever the two balance. With an obstacle on the hand's way that is in front of it, and the
+arm rests there. The paper's remedy (``sec:hhm``, the *vertical* depth of a deep hybrid model) is a
+higher level that "imposes a specific path to the whole kinematic chain", steering the lower-level
+inference out of the local minima of the repulsive attractors.
+
+:class:`PosturePlanner` builds such a path from the agent's own model, before it moves: a sequence of
+``K + 1`` postures from the believed angles to a posture that puts a link on the believed target,
+found by descending (in every batch element at once, from several starting paths) the energy
+
+    E = w_g |p_link(θ_K) − v|² + K Σₖ |θₖ − θₖ₋₁|² + Σ_s [w_o max(0, −d_s)² + w_m max(0, m − d_s)²]
+        + w_s Σₖ max(0, |θₖ − θₖ₋₁| − δ)²,
+
+the squared distance of the last posture's link from the target, the path's "action" (smallest for
+evenly spaced postures on a straight line in joint space), the clearance ``d`` of every link from every
+obstacle's edge at ``samples`` postures interpolated along each step (a contact, ``d < 0``, costs
+``w_o``; a pass narrower than the margin ``m`` the smaller ``w_m``), and a penalty on steps longer than ``δ``, without which the descent can jump through an
+obstacle between two checked postures. Each Adam step is followed by a projection into the joint
+limits. The path is then checked four times as finely, and the best of each batch element is the one
+without contact, then with the smallest energy.
+
+:class:`PosturePath` is the dynamics of the intrinsic unit that follows it: its velocity prior moves
+the believed angles along the path at a given speed and pulls them back onto it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from ..kinematics.planar import closest_points_on_segments
+from .ie import PlanarIE
+
+__all__ = ["PosturePlan", "PosturePlanner", "PosturePath"]
+
+
+@dataclasses.dataclass
+class PosturePlan:
+    """A planned path for every batch element.
+
+    Attributes:
+        waypoints: ``(B, K + 1, L)`` postures, the first the start.
+        clearance: ``(B,)`` smallest distance of any link from any obstacle's edge along the (densely
+            sampled) path; negative for a contact.
+        reach_error: ``(B,)`` distance of the link from the target at the last posture.
+        energy: ``(B,)`` the planning energy of the chosen path.
+    """
+
+    waypoints: torch.Tensor
+    clearance: torch.Tensor
+    reach_error: torch.Tensor
+    energy: torch.Tensor
+
+
+class PosturePlanner:
+    r"""Plan a collision-free path of postures that brings one link to a target (see the module docs).
+
+    Args:
+        ie: the body's kinematics (model units).
+        link: the link to bring to the target.
+        radii: ``(O,)`` radius of each obstacle (model units).
+        margin: clearance wanted from every obstacle's edge (model units); a path inside it costs
+            ``w_m`` a squared unit, a contact (inside the radius) ``w_o``.
+        lower, upper: ``(L,)`` joint limits (radians), or ``None``.
+        waypoints: ``K``, steps of the path.
+        samples: postures checked per step (linearly interpolated; the first is the step's start).
+        max_step: ``δ``, the longest step (radians, the norm over joints) without a penalty.
+        restarts: starting paths per batch element: the straight one, then ones bent at their middle by
+            ``± spread`` (radians) on each joint in turn, then by random offsets of size ``spread``; each
+            restart also starts its final posture from the start posture moved by its bend.
+        iters, lr: Adam steps and initial learning rate (radians), per stage.
+        goal_weight, obstacle_weight, margin_weight, step_weight: ``w_g``, ``w_o``, ``w_m``, ``w_s``: a
+            contact or a long step costs more than a missed target, which costs more than a narrow pass.
+            A weak step penalty lets the contact term split a path that crosses an obstacle and stretch
+            the step between the halves over it.
+        seed: of the bends.
+
+    Raises:
+        ValueError: a radius ≤ 0, a negative margin, limits of the wrong shape or with lower ≥ upper, a bad
+            count or link; when called, a target or obstacles whose shapes do not fit the start's batch.
+    """
+
+    def __init__(
+        self,
+        ie: PlanarIE,
+        link: int,
+        radii: Sequence[float],
+        margin: float = 0.0,
+        lower: Sequence[float] | None = None,
+        upper: Sequence[float] | None = None,
+        *,
+        waypoints: int = 40,
+        samples: int = 6,
+        max_step: float = 0.2,
+        restarts: int = 12,
+        iters: int = 300,
+        lr: float = 0.05,
+        spread: float = 1.5,
+        goal_weight: float = 1e5,
+        obstacle_weight: float = 1e6,
+        margin_weight: float = 1e3,
+        step_weight: float = 1e6,
+        seed: int = 0,
+    ):
+        links = len(ie.body)
+        if not -links <= link < links:
+            raise ValueError(f"posture planner: link {link} is not a link of this {links}-link body")
+        for name, value in (("waypoints", waypoints), ("samples", samples), ("restarts", restarts), ("iters", iters)):
+            if value < 1:
+                raise ValueError(f"posture planner: {name} must be >= 1, got {value}")
+        if max_step <= 0:
+            raise ValueError(f"posture planner: max_step must be > 0, got {max_step}")
+        if (lower is None) != (upper is None):
+            raise ValueError("posture planner: give both joint limits (lower and upper) or neither")
+        self.limits = None
+        if lower is not None:
+            lo, hi = torch.as_tensor(lower, dtype=torch.float64), torch.as_tensor(upper, dtype=torch.float64)
+            if lo.shape != (links,) or hi.shape != (links,) or not bool((lo < hi).all()):
+                raise ValueError(
+                    f"posture planner: need ({links},) joint limits with lower < upper, got {lo.tolist()}, {hi.tolist()}"
+                )
+            self.limits = (lo, hi)
+        radii = torch.as_tensor(radii, dtype=torch.float64).reshape(-1)
+        if not bool((radii > 0).all()) or margin < 0:
+            raise ValueError(f"posture planner: need radii > 0 and a margin >= 0, got {radii.tolist()} and {margin}")
+        self.radii, self.margin = radii, margin
+        self.ie, self.link = ie, link % links
+        self.waypoints, self.samples, self.restarts, self.iters, self.lr, self.spread = (
+            waypoints,
+            samples,
+            restarts,
+            iters,
+            lr,
+            spread,
+        )
+        self.max_step, self.weights = max_step, (goal_weight, obstacle_weight, margin_weight, step_weight)
+        self.seed = seed
+
+    def dense(self, path: torch.Tensor, samples: int) -> torch.Tensor:
+        """``(N, K + 1, L)`` → ``(N, K · samples + 1, L)``: the postures checked for contact."""
+        s = torch.arange(samples, dtype=path.dtype, device=path.device) / samples
+        steps = path[:, :-1, None] + s[:, None] * (path[:, 1:, None] - path[:, :-1, None])  # (N, K, S, L)
+        return torch.cat([steps.flatten(1, 2), path[:, -1:]], dim=1)
+
+    def terms(
+        self, path: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor, samples: int | None = None
+    ) -> dict[str, torch.Tensor]:
+        """The energy's terms ``(N,)`` of paths ``(N, K + 1, L)`` for targets ``(N, 2)`` and obstacles ``(N, O, 2)``,
+        the obstacles checked at ``samples`` postures a step (default the planner's)."""
+        n, points, links = path.shape
+        end = self.ie.chain_from_angles(path[:, -1])[:, self.link, :2]
+        dense = self.dense(path, samples or self.samples)
+        steps = (path[:, 1:] - path[:, :-1]).norm(dim=-1)  # (N, K)
+        clearance = self.clearance(dense, obstacles)  # (N, P, L, O)
+        return {
+            "goal": (end - target).square().sum(-1),
+            "action": (points - 1) * steps.square().sum(-1),
+            "long_steps": torch.relu(steps - self.max_step).square().sum(-1),
+            "contact": torch.relu(-clearance).square().sum((1, 2, 3)),
+            "narrow": torch.relu(self.margin - clearance).square().sum((1, 2, 3)),
+            "clearance": clearance.amin((1, 2, 3)),
+        }
+
+    def clearance(self, postures: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
+        """``(N, P, L, O)``: distance from each link of ``postures (N, P, L)`` (the segment from its parent's
+        end, or the base, to its end) to the edge of each obstacle ``(N, O, 2)``; negative inside it."""
+        frames = self.ie.chain_from_angles(postures)  # (N, P, L, 4)
+        starts, frames = self.ie.parent_frames(frames)[..., :2], frames[..., :2]
+        o = obstacles[:, None, None]  # (N, 1, 1, O, 2)
+        _, closest = closest_points_on_segments(starts.unsqueeze(-2), frames.unsqueeze(-2), o)
+        dist = (closest - o).square().sum(-1).clamp_min(1e-12).sqrt()  # a norm with a gradient at 0
+        return dist - self.radii.to(dist)
+
+    def energy(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+        w_goal, w_obstacle, w_margin, w_step = self.weights
+        e = w_goal * terms["goal"] + terms["action"] + w_step * terms["long_steps"]
+        return e + w_obstacle * terms["contact"] + w_margin * terms["narrow"]
+
+    def bends(self, start: torch.Tensor) -> torch.Tensor:
+        """``(R · B, L)`` posture offsets of the restarts: none for the first, then ``± spread`` on one joint at a
+        time, then random ones of size ``spread``."""
+        links = start.shape[1]
+        axes = self.spread * torch.eye(links, dtype=torch.float64)
+        gen = torch.Generator().manual_seed(self.seed)
+        extra = max(0, self.restarts - 1 - 2 * links)
+        randoms = self.spread * torch.randn((extra, links), generator=gen, dtype=torch.float64)
+        bends = torch.cat([torch.zeros(1, links, dtype=torch.float64), axes, -axes, randoms])[: self.restarts]
+        return bends.to(start)[:, None].expand(-1, start.shape[0], -1).flatten(0, 1)
+
+    def descend(self, params: torch.Tensor, energy) -> None:
+        """``iters`` Adam steps on ``energy(params).sum()`` (each batch element's energy is its own), with a
+        learning rate that decays linearly to zero, each followed by a projection into the joint limits."""
+        optimizer = torch.optim.Adam([params], lr=self.lr)
+        for i in range(self.iters):
+            optimizer.param_groups[0]["lr"] = self.lr * (1 - i / self.iters)  # decays to 0: a converged path
+            optimizer.zero_grad()
+            energy(params).sum().backward()
+            optimizer.step()
+            if self.limits is not None:
+                with torch.no_grad():
+                    params.copy_(torch.maximum(torch.minimum(params, self.limits[1].to(params)), self.limits[0].to(params)))
+
+    @torch.enable_grad()
+    def __call__(self, start: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> PosturePlan:
+        """Plan from ``start (B, L)`` to ``target (B, 2)`` around ``obstacles (B, O, 2)`` (model units, radians)."""
+        b, links = start.shape
+        if target.shape != (b, 2) or obstacles.dim() != 3 or obstacles.shape[0] != b or obstacles.shape[2] != 2:
+            raise ValueError(
+                f"posture planner: need target (B, 2) and obstacles (B, O, 2) for start (B, L) = {tuple(start.shape)}, "
+                f"got {tuple(target.shape)} and {tuple(obstacles.shape)}"
+            )
+        if obstacles.shape[1] != len(self.radii):
+            raise ValueError(f"posture planner: {obstacles.shape[1]} obstacles but {len(self.radii)} radii")
+        start, target, obstacles = (t.detach() for t in (start, target, obstacles))
+        targets, obs = target.repeat(self.restarts, 1), obstacles.repeat(self.restarts, 1, 1)
+        bends = self.bends(start)  # (R · B, L)
+        # 1. the final posture alone (inverse kinematics with the obstacles and limits), from the start
+        #    posture moved by each restart's bend, so that the restarts explore several final postures
+        final = (start.repeat(self.restarts, 1) + bends).requires_grad_(True)
+        self.descend(final, lambda th: self.energy(self.terms(th.unsqueeze(1), targets, obs)))
+        # 2. the whole path, from the straight line to that posture bent at its middle
+        s = torch.linspace(0, 1, self.waypoints + 1, dtype=start.dtype, device=start.device)[:, None]
+        fixed = start.repeat(self.restarts, 1).unsqueeze(1)
+        free = fixed + s[1:] * (final.detach().unsqueeze(1) - fixed) + torch.sin(torch.pi * s[1:]) * bends.unsqueeze(1)
+        free.requires_grad_(True)
+        self.descend(free, lambda th: self.energy(self.terms(torch.cat([fixed, th], 1), targets, obs)))
+        with torch.no_grad():
+            paths = torch.cat([fixed, free], 1)
+            terms = self.terms(paths, targets, obs, samples=4 * self.samples)  # checked four times as finely
+            energy = self.energy(terms).view(self.restarts, b)
+            contact = (terms["clearance"] <= 0).view(self.restarts, b)
+            best = (energy + contact * energy.abs().max() * 2 + contact).argmin(0)  # no contact first
+            pick = best * b + torch.arange(b, device=start.device)
+            return PosturePlan(
+                waypoints=paths[pick],
+                clearance=terms["clearance"][pick],
+                reach_error=terms["goal"][pick].sqrt(),
+                energy=energy.flatten()[pick],
+            )
+
+
+class PosturePath(nn.Module):
+    r"""Dynamics of an intrinsic unit that follow a path of postures (:class:`PosturePlanner`).
+
+    With ``σ`` the arc length (in joint space) at the point of the path closest to the believed angles
+    ``θ``, and ``g`` the path's point at ``min(σ + ℓ, S)`` (``S`` its length), a carrot ``ℓ = 2 s / k``
+    ahead,
+
+        f(θ) = k (g − θ) · min(1, s / (k |g − θ|)):
+
+    the angles are pulled toward a point ahead of them on the path at speed at most ``s`` (radians per
+    unit time), and come back onto it where they left it; over the last ``ℓ`` the carrot stops at the
+    last posture, where ``f`` becomes a linear attractor of gain ``k``. The path and the carrot are taken
+    as given (detached): the gradient of ``f`` reaches ``θ`` only through the pull ``k (g − θ)``.
+
+    Args:
+        waypoints: ``(B, K + 1, L)`` (or ``(K + 1, L)``, shared) postures of ``entity``; replace them with
+            :meth:`set_path`.
+        speed: ``s``; gain: ``k``.
+    """
+
+    def __init__(self, waypoints: torch.Tensor, speed: float, gain: float = 1.0, entity: int = 0):
+        super().__init__()
+        if speed <= 0 or gain <= 0:
+            raise ValueError(f"posture path: speed and gain must be > 0, got {speed}, {gain}")
+        if entity < 0:
+            raise ValueError(f"posture path: entity must be an index >= 0, got {entity}")
+        self.register_buffer("waypoints", torch.empty(0))
+        self.set_path(waypoints)
+        self.speed, self.gain, self.entity = speed, gain, entity
+
+    def set_path(self, waypoints: torch.Tensor) -> None:
+        """Follow ``waypoints (B, K + 1, L)`` or ``(K + 1, L)`` from now on."""
+        w = torch.as_tensor(waypoints, dtype=torch.get_default_dtype()).detach()
+        w = w.unsqueeze(0) if w.dim() == 2 else w
+        if w.dim() != 3 or w.shape[1] < 2:
+            raise ValueError(f"posture path: waypoints must be (B, K + 1, L) with K >= 1, got {tuple(w.shape)}")
+        self.waypoints = w.to(self.waypoints.device) if self.waypoints.numel() else w
+
+    def carrot(self, theta: torch.Tensor) -> torch.Tensor:
+        """``g (B, L)`` for angles ``θ (B, L)``."""
+        w = self.waypoints.to(theta).expand(theta.shape[0], -1, -1)
+        a, b = w[:, :-1], w[:, 1:]  # (B, K, L)
+        t, closest = closest_points_on_segments(a, b, theta.unsqueeze(1))
+        seg = torch.argmin((closest - theta.unsqueeze(1)).square().sum(-1), dim=1, keepdim=True)  # (B, 1)
+        lengths = (b - a).norm(dim=-1)  # (B, K)
+        cum = torch.cat([torch.zeros_like(lengths[:, :1]), lengths.cumsum(1)], dim=1)  # (B, K + 1)
+        here = cum.gather(1, seg) + t.squeeze(-1).gather(1, seg) * lengths.gather(1, seg)
+        goal = torch.minimum(here + 2 * self.speed / self.gain, cum[:, -1:])
+        j = (torch.searchsorted(cum, goal, right=True) - 1).clamp(0, lengths.shape[1] - 1)  # the goal's segment
+        frac = ((goal - cum.gather(1, j)) / lengths.gather(1, j).clamp_min(1e-12)).clamp(0, 1)
+        pick = j.unsqueeze(-1).expand(-1, 1, theta.shape[-1])
+        return (a.gather(1, pick) + frac.unsqueeze(-1) * (b - a).gather(1, pick)).squeeze(1)
+
+    def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
+        theta = x[:, self.entity]  # (B, L)
+        pull = self.gain * (self.carrot(theta.detach()) - theta)
+        pull = pull * (self.speed / pull.norm(dim=-1, keepdim=True).clamp_min(self.speed))
+        out = torch.zeros_like(x)
+        return torch.cat([out[:, : self.entity], pull.unsqueeze(1), out[:, self.entity + 1 :]], dim=1)
