@@ -7,4 +7,4 @@ pi_extrinsic: 3.0
 plan_path: true      # plan a path of postures around the square before moving, and follow it
 pi_plan: 4.0
 plan_speed: 0.4      # radians per unit time along the path
-plan_margin: 30.0    # the path keeps every link this far from the square's edge
+plan_margin: 30.0    # the plan penalises links nearer than this to the square's edge

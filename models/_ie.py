@@ -9,7 +9,9 @@ in model units (the plant's divided by the arm's reach), so precisions and gains
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import warnings
 from collections.abc import Sequence
 
 import torch
@@ -62,10 +64,11 @@ class IEArmConfig(ArmTaskConfig):
     that only the repulsion acts. obstacle_orders: 2 also constrains the motion (the depth's rate of
     change), with precision ``pi_obstacles_vel`` (0: ``pi_obstacles``).
     plan_path: plan a path of postures around the obstacles before moving (:class:`~pcaif.hierarchy.PosturePlanner`,
-    from the initial beliefs about the target and the obstacles; one target) and follow it with the
+    once, from the initial beliefs about the target and the obstacles, so neither a moving target nor a
+    moving obstacle is followed; one target) and follow it with the
     intrinsic unit's dynamics (:class:`~pcaif.hierarchy.PosturePath`, precision ``pi_plan``, speed
-    ``plan_speed`` radians per unit time, gain ``plan_gain``) instead of the extrinsic attractor. The path keeps every
-    link ``plan_margin`` (plant units) from the obstacles' edges; plan_waypoints, plan_samples,
+    ``plan_speed`` radians per unit time, gain ``plan_gain``) instead of the extrinsic attractor. The plan
+    penalises passes narrower than ``plan_margin`` (plant units) from the obstacles' edges; plan_waypoints, plan_samples,
     plan_restarts, plan_iters: its steps, the postures checked per step, its starting paths and Adam steps.
     length_unit: plant units per model unit (0: the mean link length). Every extrinsic quantity is
     divided by it, so that a link's length in model units is about 1 and the IE gradient on an angle
@@ -204,12 +207,14 @@ def extrinsic_dynamics_precision(cfg: IEArmConfig, links: int, target_links: lis
 def plan_posture_path(cfg: IEArmConfig, ie: PlanarIE, link: int, causes: torch.Tensor) -> PosturePlan:
     """The path of postures of ``cfg.plan_path``: from the initial angles to ``link`` on the target, around
     the obstacles, all in model units; ``causes (B or 1, C, 2)`` are the initial beliefs about the target
-    (first) and the obstacles (after it)."""
-    body, scale, batch = cfg.body(), cfg.unit_length(), cfg.batch_size
+    (first) and the obstacles (after it). One scene for every agent gives one path ``(1, K + 1, L)``.
+    Planned on a float64 copy of ``ie``; warns when the best path still touches an obstacle or misses the
+    target by more than ``reach_tolerance``."""
+    body, scale, batch = cfg.body(), cfg.unit_length(), causes.shape[0]
     limits = torch.deg2rad(torch.tensor(body.limits_deg, dtype=torch.float64))
     radii = [o.get("radius", OBSTACLE_RADIUS) / scale for o in cfg.obstacles]
     planner = PosturePlanner(
-        ie.double(),
+        copy.deepcopy(ie).double(),
         link,
         radii,
         cfg.plan_margin / scale,
@@ -221,12 +226,18 @@ def plan_posture_path(cfg: IEArmConfig, ie: PlanarIE, link: int, causes: torch.T
         iters=cfg.plan_iters,
         seed=cfg.seed,
     )
-    causes = causes.double().expand(batch, -1, -1)
+    causes = causes.detach().double()
     start = torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)).expand(batch, -1)
-    try:
-        return planner(start, causes[:, 0], causes[:, 1:])
-    finally:
-        ie.float()
+    plan = planner(start, causes[:, 0], causes[:, 1:])
+    bad = (plan.clearance <= 0) | (plan.reach_error * scale > cfg.reach_tolerance)
+    if bool(bad.any()):
+        warnings.warn(
+            f"plan_path: {int(bad.sum())} of {batch} planned paths touch an obstacle or miss the target "
+            f"(clearance {float(plan.clearance.min() * scale):.1f}, reach error {float(plan.reach_error.max() * scale):.1f}); "
+            "try more plan_restarts or plan_iters",
+            stacklevel=2,
+        )
+    return plan
 
 
 def scene_specs(cfg: IEArmConfig) -> list[ObjectSpec]:
@@ -264,9 +275,13 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(cfg.pi_vision, name="extrinsic/vision"), linear=True)
     pi_objects = torch.tensor([cfg.pi_objects, cfg.pi_objects_vel]).view(2, 1, 1)
     objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
+    # initial cause beliefs: the objects' starts, one per agent when every batch element has its own scene
+    starts = [torch.as_tensor(o["start"], dtype=torch.get_default_dtype()).reshape(-1, 2) for o in cfg.targets + cfg.obstacles]
+    starts = (
+        torch.stack([s.expand(max(len(s) for s in starts), 2) for s in starts], dim=1) / scale if starts else None
+    )  # (B or 1, C, 2)
     plan = None
     if cfg.plan_path and cfg.obstacles:
-        starts = torch.stack([torch.as_tensor(o["start"]).reshape(-1, 2) for o in cfg.targets + cfg.obstacles], 1) / scale
         plan = plan_posture_path(cfg, ie, target_links[0], starts)
     # a planned path moves the angles: the extrinsic attractor would pull the hand straight at the target
     dynamics = extrinsic_dynamics(cfg, ie, target_links, scale, attract=plan is None)
@@ -289,18 +304,13 @@ def build_ie_arm(cfg: IEArmConfig, intrinsic_prior: Prior | None = None, paths: 
     }
     sensors = [proprio_sensor, Sensor("ends", "extrinsic", "vision", scale=1 / scale)]
     if names:  # hidden causes: the objects' positions, seen by vision
-        # initial cause beliefs: the objects' starts, one per agent when every batch element has its own scene
-        starts = [
-            torch.as_tensor(o["start"], dtype=torch.get_default_dtype()).reshape(-1, 2) for o in cfg.targets + cfg.obstacles
-        ]
-        starts = torch.stack([s.expand(max(len(s) for s in starts), 2) for s in starts], dim=1) / scale  # (B or 1, C, 2)
         starts = starts[0] if starts.shape[0] == 1 else starts
         extrinsic["likelihoods"]["objects"] = objects
         extrinsic |= {"cause_shape": (len(names), 2), "cause_orders": 2, "cause_rate": cfg.cause_rate, "init_cause": starts}
         sensors.append(Sensor(names, "extrinsic", "objects", orders=2, dt=cfg.dt, scale=1 / scale, stack=True))
     follow = {}
     if plan is not None:
-        follower = PosturePath(plan.waypoints.float(), cfg.plan_speed, cfg.plan_gain)
+        follower = PosturePath(plan.waypoints, cfg.plan_speed, cfg.plan_gain)
         follow = {"dynamics": follower, "dynamics_precision": Precision(cfg.pi_plan, name="intrinsic/plan")}
     unit_i, unit_e = ie_units(
         ie,

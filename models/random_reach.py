@@ -47,7 +47,7 @@ class RandomReachConfig(IEArmConfig):
     plan_path, pi_plan, plan_speed: with an obstacle (``avoid``) the agent plans a path of postures around
     it from its initial beliefs (:class:`~pcaif.hierarchy.PosturePlanner`) and its angles follow it
     (:class:`~pcaif.hierarchy.PosturePath`): the obstacle sits in the middle of the hand's straight way,
-    where attraction and repulsion alone balance (18–20 collisions in 20 trials).
+    where attraction and repulsion alone balance or cross it (18 of 20 arms crossed at seed 0).
     success_tolerance: hand–target distance that counts as a success.
     """
 

@@ -4,7 +4,7 @@ The square sits between the arm and the ball: with attraction and repulsion in t
 (``--set plan_path=false``) the hand is within 20 of the ball from step 118 but the arm crosses the
 square (``min_clearance`` −34), since the real arm follows the angles and their velocities, which lag the
 repelled frames. By default the agent first plans a path of postures around the square from its
-initial beliefs (:class:`~pcaif.hierarchy.PosturePlanner`, every link 30 from the edge) and its angles
+initial beliefs (:class:`~pcaif.hierarchy.PosturePlanner`, links penalised nearer than 30 to the edge) and its angles
 follow it (:class:`~pcaif.hierarchy.PosturePath`): within 20 from step 66, final error 0.012,
 ``min_clearance`` 20.2 at seed 0 (seeds 1 and 2: step 61, 0.013, 15.7; reference: step 223, final 0.02,
 clearance 73). See ``models/_ie.py``.

@@ -55,6 +55,13 @@ def test_functional_update_with_substeps_equals_eager():
 def test_functional_update_follows_a_planned_path_as_eager():
     """``reach_avoid``'s intrinsic dynamics follow a planned path (argmin, searchsorted, gather): the
     functional path computes them as the eager one does."""
+    from pcaif.hierarchy import PosturePath
+
+    with default_dtype("float64"):
+        agent, _ = get_task("reach_avoid")(resolve_config("reach_avoid", {"dtype": "float64", "plan_iters": 5})).build()
+    assert isinstance(agent.units["intrinsic"].dynamics, PosturePath)
+    ie = agent.units["extrinsic"].prior_x.link.ie  # planning on a copy leaves the agent's kinematics in float64
+    assert ie.log_lengths.dtype == ie.base.dtype == torch.float64
     eager = trajectories("reach_avoid", 10, "eager", plan_iters=20)
     func = trajectories("reach_avoid", 10, "functional", plan_iters=20)
     for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):

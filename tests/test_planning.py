@@ -98,7 +98,7 @@ def test_planned_path_clears_the_obstacle_and_reaches_the_target():
     for b in range(2):
         path = plan.waypoints[b]
         hand = planar_forward_kinematics(path[-1], lengths)[-1]
-        # the goal is a penalty (weight 1e4) traded against the margin: reached to well under a link's 1 %
+        # the goal is a penalty (weight 1e5) traded against the margin: reached to well under a link's 1 %
         assert (hand - target[b]).norm() < 5e-3
         assert_close(plan.reach_error[b], (hand - target[b]).norm(), EXACT)
         dense = signed_clearance(interpolate(path, DENSE), obstacles[b], radii).min()
@@ -134,7 +134,7 @@ def test_clearance_is_the_signed_distance_of_every_link():
     expected = torch.stack([signed_clearance(postures[n], obstacles[n], radii) for n in range(2)])
     assert_close(got, expected, EXACT)
     assert_close(got[0, 0, 1, 0], torch.tensor(-0.2, dtype=D64), EXACT)
-    assert bool((expected > 0).any())
+    assert bool((expected > 0).any()) and bool((expected < 0).any())  # both signs are exercised
 
 
 # an L-shaped path in 2-D joint space: 2 along θ₁, then 1 along θ₂ (length S = 3)
@@ -259,3 +259,13 @@ def test_bad_scene_shapes_are_rejected(target, obstacles, match):
     start = torch.zeros(2, 3, dtype=D64)
     with pytest.raises(ValueError, match=match):
         planner()(start, torch.ones(target, dtype=D64), torch.ones(obstacles, dtype=D64))
+
+
+def test_selection_prefers_a_path_without_contact_then_the_lowest_energy():
+    """Per batch element: the lowest energy among contact-free restarts, else the lowest energy; one
+    element's values never change another's choice (a NaN included)."""
+    energy = torch.tensor([[1.0, 5.0, 2.0], [3.0, 4.0, 1.0], [0.5, float("nan"), 0.2]])  # (R = 3, B = 3)
+    contact = torch.tensor([[True, False, True], [False, False, True], [True, True, True]])
+    # element 0: only restart 1 is clear; 1: restarts 0 and 1 are clear, 1 is lower (its NaN has contact);
+    # 2: every restart touches, so the lowest energy
+    assert PosturePlanner.select(energy, contact).tolist() == [1, 1, 2]

@@ -2,8 +2,8 @@ r"""Paths of postures around obstacles, and an intrinsic attractor that follows 
 
 An extrinsic attractor pulls the hand straight at its target and a repulsion (or an obstacle
 :class:`~pcaif.Constraint`) pushes the links out of the obstacles: a greedy descent of one potential,
-which stops wherever the two balance. With an obstacle on the hand's way that is in front of it, and the
-arm rests there. The paper's remedy (``sec:hhm``, the *vertical* depth of a deep hybrid model) is a
+which stops wherever the two balance. With an obstacle in the hand's way, that is in front of the
+obstacle, and the arm rests there. The paper's remedy (``sec:hhm``, the *vertical* depth of a deep hybrid model) is a
 higher level that "imposes a specific path to the whole kinematic chain", steering the lower-level
 inference out of the local minima of the repulsive attractors.
 
@@ -75,6 +75,7 @@ class PosturePlanner:
             ``± spread`` (radians) on each joint in turn, then by random offsets of size ``spread``; each
             restart also starts its final posture from the start posture moved by its bend.
         iters, lr: Adam steps and initial learning rate (radians), per stage.
+        spread: size of the restarts' bends (radians).
         goal_weight, obstacle_weight, margin_weight, step_weight: ``w_g``, ``w_o``, ``w_m``, ``w_s``: a
             contact or a long step costs more than a missed target, which costs more than a narrow pass.
             A weak step penalty lets the contact term split a path that crosses an obstacle and stretch
@@ -127,8 +128,17 @@ class PosturePlanner:
                 )
             self.limits = (lo, hi)
         radii = torch.as_tensor(radii, dtype=torch.float64).reshape(-1)
-        if not bool((radii > 0).all()) or margin < 0:
-            raise ValueError(f"posture planner: need radii > 0 and a margin >= 0, got {radii.tolist()} and {margin}")
+        if not bool((radii > 0).all()):
+            raise ValueError(f"posture planner: radii must be > 0, got {radii.tolist()}")
+        if margin < 0:
+            raise ValueError(f"posture planner: margin must be >= 0, got {margin}")
+        for name, value in (("lr", lr), ("goal_weight", goal_weight), ("obstacle_weight", obstacle_weight)):
+            if value <= 0:
+                raise ValueError(f"posture planner: {name} must be > 0, got {value}")
+        if spread < 0 or margin_weight < 0 or step_weight < 0:
+            raise ValueError(
+                f"posture planner: spread, margin_weight and step_weight must be >= 0, got {spread}, {margin_weight}, {step_weight}"
+            )
         self.radii, self.margin = radii, margin
         self.ie, self.link = ie, link % links
         self.waypoints, self.samples, self.restarts, self.iters, self.lr, self.spread = (
@@ -193,14 +203,21 @@ class PosturePlanner:
         bends = torch.cat([torch.zeros(1, links, dtype=torch.float64), axes, -axes, randoms])[: self.restarts]
         return bends.to(start)[:, None].expand(-1, start.shape[0], -1).flatten(0, 1)
 
+    @staticmethod
+    def select(energy: torch.Tensor, contact: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` index of the best restart of each batch element, from ``energy`` and ``contact`` ``(R, B)``:
+        the lowest energy without contact, or the lowest energy where every restart touches."""
+        clear = energy.masked_fill(contact, float("inf"))
+        return torch.where(contact.all(0), energy.argmin(0), clear.argmin(0))
+
     def descend(self, params: torch.Tensor, energy) -> None:
         """``iters`` Adam steps on ``energy(params).sum()`` (each batch element's energy is its own), with a
         learning rate that decays linearly to zero, each followed by a projection into the joint limits."""
         optimizer = torch.optim.Adam([params], lr=self.lr)
         for i in range(self.iters):
             optimizer.param_groups[0]["lr"] = self.lr * (1 - i / self.iters)  # decays to 0: a converged path
-            optimizer.zero_grad()
-            energy(params).sum().backward()
+            # the gradient of the path alone: the body's own parameters (learnable lengths) get none
+            (params.grad,) = torch.autograd.grad(energy(params).sum(), params)
             optimizer.step()
             if self.limits is not None:
                 with torch.no_grad():
@@ -209,7 +226,12 @@ class PosturePlanner:
     @torch.enable_grad()
     def __call__(self, start: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> PosturePlan:
         """Plan from ``start (B, L)`` to ``target (B, 2)`` around ``obstacles (B, O, 2)`` (model units, radians)."""
-        b, links = start.shape
+        links = len(self.ie.body)
+        if start.dim() != 2 or start.shape[1] != links:
+            raise ValueError(f"posture planner: start must be (B, {links}) angles, got {tuple(start.shape)}")
+        if torch.is_inference_mode_enabled():
+            raise RuntimeError("posture planner: it descends with autograd, so it cannot run under torch.inference_mode()")
+        b = start.shape[0]
         if target.shape != (b, 2) or obstacles.dim() != 3 or obstacles.shape[0] != b or obstacles.shape[2] != 2:
             raise ValueError(
                 f"posture planner: need target (B, 2) and obstacles (B, O, 2) for start (B, L) = {tuple(start.shape)}, "
@@ -235,7 +257,7 @@ class PosturePlanner:
             terms = self.terms(paths, targets, obs, samples=4 * self.samples)  # checked four times as finely
             energy = self.energy(terms).view(self.restarts, b)
             contact = (terms["clearance"] <= 0).view(self.restarts, b)
-            best = (energy + contact * energy.abs().max() * 2 + contact).argmin(0)  # no contact first
+            best = self.select(energy, contact)
             pick = best * b + torch.arange(b, device=start.device)
             return PosturePlan(
                 waypoints=paths[pick],
@@ -285,6 +307,12 @@ class PosturePath(nn.Module):
 
     def carrot(self, theta: torch.Tensor) -> torch.Tensor:
         """``g (B, L)`` for angles ``θ (B, L)``."""
+        paths, _, links = self.waypoints.shape
+        if paths not in (1, theta.shape[0]) or links != theta.shape[-1]:
+            raise ValueError(
+                f"posture path: waypoints hold {paths} paths of {links} angles, cannot follow {theta.shape[0]} agents of "
+                f"{theta.shape[-1]} angles (plan again, or set_path, after changing the batch size)"
+            )
         w = self.waypoints.to(theta).expand(theta.shape[0], -1, -1)
         a, b = w[:, :-1], w[:, 1:]  # (B, K, L)
         t, closest = closest_points_on_segments(a, b, theta.unsqueeze(1))
@@ -299,6 +327,8 @@ class PosturePath(nn.Module):
         return (a.gather(1, pick) + frac.unsqueeze(-1) * (b - a).gather(1, pick)).squeeze(1)
 
     def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
+        if self.entity >= x.shape[1]:
+            raise ValueError(f"posture path: entity {self.entity} is not one of the {x.shape[1]} entities of the unit")
         theta = x[:, self.entity]  # (B, L)
         pull = self.gain * (self.carrot(theta.detach()) - theta)
         pull = pull * (self.speed / pull.norm(dim=-1, keepdim=True).clamp_min(self.speed))
