@@ -36,3 +36,16 @@ def time_update(agent, plant, steps: int) -> float:
     for _ in range(steps):
         agent.update(inputs, beliefs, action)
     return 1000 * (time.perf_counter() - start) / steps
+
+
+def time_step(agent, plant, steps: int) -> float:
+    """ms per :meth:`~pcaif.Agent.step` on a fixed observation: the update with the sensors, the checks of
+    the inputs and of the new beliefs, and their storing; without the plant and the recording."""
+    rollout(agent, plant, WARMUP_STEPS, progress=False)
+    obs = plant.observe()[0]
+    for _ in range(WARMUP_STEPS):
+        agent.step(obs)
+    start = time.perf_counter()
+    for _ in range(steps):
+        agent.step(obs)
+    return 1000 * (time.perf_counter() - start) / steps

@@ -3,8 +3,9 @@
 The bodies of the Chapter 3 tasks: 4 links (``reach_avoid``, without its obstacle), 8 (``deep_reach``),
 23 (``human_body``, without its ball) and 28 (``kinematic_tree``), each reaching its targets. One
 perception–action cycle (sensors, one autograd step of the whole hierarchy, plant step), after warm-up,
-on the CPU, at batch 1 and 1024; and the agent's update alone (every substep of one plant step, without
-the plant, the sensors and the recording).
+on the CPU, at batch 1 and 1024; the agent's step alone (sensors, checks, update, on a fixed observation);
+and its update alone (every substep of one plant step: the energy, its gradient and the Euler step of
+beliefs and action, without the plant, the sensors and the recording).
 
 A step is one Euler step of the whole hierarchy by default (``--substeps 1``, with the paper's
 ``Π_e`` 0.75, which one step at dt 0.3 keeps stable), so that bodies compare at equal work; with
@@ -18,7 +19,7 @@ from __future__ import annotations
 import argparse
 
 import torch
-from _timing import time_rollout, time_update
+from _timing import time_rollout, time_step, time_update
 
 from models._ie import build_ie_arm
 from pcaif.runner import resolve_config
@@ -32,14 +33,14 @@ REFERENCE = {
 }
 
 
-def measure(links: int, batch: int, steps: int, compiled: bool, substeps: int) -> tuple[float, float, float, int]:
-    """``(ms per cycle, ms per agent update, compile s, substeps)``."""
+def measure(links: int, batch: int, steps: int, compiled: bool, substeps: int) -> tuple[float, float, float, float, int]:
+    """``(ms per cycle, ms per agent step, ms per agent update, compile s, substeps)``."""
     stable = {"pi_extrinsic": 0.75} if substeps == 1 else {}  # the tasks' stiffer Π_e need their substeps
     cfg = resolve_config(TASKS[links], {"batch_size": batch, "obstacles": [], "substeps": substeps, **stable})
     assert len(cfg.body()) == links
     agent, plant, _ = build_ie_arm(cfg)
     ms, compile_s = time_rollout(agent, plant, steps, compiled)
-    return ms, time_update(agent, plant, steps), compile_s, agent.substeps
+    return ms, time_step(agent, plant, steps), time_update(agent, plant, steps), compile_s, agent.substeps
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -50,17 +51,17 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
     print(
-        f"{'mode':9s} {'links':>5s} {'task':15s} {'K':>2s} {'batch':>5s} {'ms/step':>9s} {'update ms':>9s} "
+        f"{'mode':9s} {'links':>5s} {'task':15s} {'K':>2s} {'batch':>5s} {'ms/step':>9s} {'agent ms':>9s} {'update ms':>9s} "
         f"{'agent-steps/s':>14s} {'compile s':>9s}  reference ms/step"
     )
     for compiled in [False, True] if args.compile else [False]:
         for links, task in TASKS.items():
             for batch in (1, 1024):
-                ms, update_ms, compile_s, substeps = measure(links, batch, args.steps, compiled, args.substeps)
+                ms, step_ms, update_ms, compile_s, substeps = measure(links, batch, args.steps, compiled, args.substeps)
                 mode = "compiled" if compiled else "eager"
                 ref = REFERENCE.get(links, "") if batch == 1 else ""
                 print(
-                    f"{mode:9s} {links:5d} {task:15s} {substeps:2d} {batch:5d} {ms:9.3f} {update_ms:9.3f} "
+                    f"{mode:9s} {links:5d} {task:15s} {substeps:2d} {batch:5d} {ms:9.3f} {step_ms:9.3f} {update_ms:9.3f} "
                     f"{1000 * batch / ms:14.0f} {compile_s:9.1f}  {ref}"
                 )
 

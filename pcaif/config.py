@@ -35,7 +35,7 @@ class TaskConfig:
         log_every: steps between TensorBoard scalars.
         device: torch device.
         dtype: ``float32`` or ``float64``.
-        compile: use the ``torch.compile``-d update (:meth:`pcaif.Agent.compile_update`).
+        compile: use the traced and compiled update (:meth:`pcaif.Agent.compile_update`).
     """
 
     steps: int = 300

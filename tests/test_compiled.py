@@ -1,6 +1,7 @@
-"""The functional (``torch.func``) and compiled updates equal the eager autograd update.
+"""The traced (``torch.func`` + ``make_fx``) and compiled updates equal the eager autograd update.
 
-Oracle: the eager path, in float64, where the three paths differ only by rounding.
+Oracle: the eager path, in float64, where the three paths differ only by rounding. "functional" runs the
+traced graph op by op (``compile_update(inductor=False)``), "compiled" the inductor-compiled graph.
 """
 
 from __future__ import annotations
@@ -8,7 +9,7 @@ from __future__ import annotations
 import torch
 
 from pcaif import Recorder, rollout
-from pcaif.runner import default_dtype, resolve_config
+from pcaif.runner import build_job, default_dtype, resolve_config
 from pcaif.tasks import get_task
 from tests.common import assert_close
 
@@ -18,9 +19,9 @@ TOL = {"rtol": 1e-9, "atol": 1e-9}  # float64; op order differs between the path
 def trajectories(task: str, steps: int, mode: str, **overrides):
     with default_dtype("float64"):
         cfg = resolve_config(task, {"batch_size": 2, "dtype": "float64", **overrides})
-        agent, plant = get_task(task)(cfg).build()
+        agent, plant = build_job(get_task(task)(cfg))  # with the config's substeps
         if mode == "functional":
-            agent._compiled = agent._functional_steps  # the pure function, not compiled
+            agent.compile_update(inductor=False)  # the pure function, traced but not compiled
         elif mode == "compiled":
             agent.compile_update()
         rec = Recorder()
@@ -78,12 +79,74 @@ def test_compiled_substeps_are_one_graph_and_follow_changes():
             assert_close(compiled[key], eager[key], TOL, msg=f"{key} at {substeps} substeps")
     with default_dtype("float64"):
         cfg = resolve_config("track", {"batch_size": 2, "dtype": "float64", "substeps": 3})
-        agent, plant = get_task("track")(cfg).build()
+        agent, plant = build_job(get_task("track")(cfg))
         agent.compile_update()
         rollout(agent, plant, 2, progress=False)
         beliefs = agent.beliefs()
         inputs, _ = agent.sensors.read(plant.observe()[0])
         agent.substeps = 1
         one = agent.update(inputs, beliefs)
-        agent._compiled = None
+        compiled, agent._compiled = agent._compiled, None
         assert_close(one.beliefs["arm"][0], agent.update(inputs, beliefs).beliefs["arm"][0], TOL, msg="after substeps = 1")
+    assert [key[-3] for key in compiled.graphs] == [3, 1]  # one graph a substeps value
+
+
+def test_compiled_update_is_pure_and_follows_parameters():
+    """An update changes nothing it was given nor anything the agent holds, two calls return distinct
+    tensors, and a parameter changed in place (an optimiser's step) is read by the next call."""
+    torch._dynamo.reset()
+    with default_dtype("float64"):
+        cfg = resolve_config("kinematic_tree", {"batch_size": 2, "dtype": "float64", "obstacles": [], "substeps": 1})
+        agent, plant = build_job(get_task("kinematic_tree")(cfg))
+        ie = agent.units["extrinsic"].prior_x.link.ie
+        ie.log_lengths = torch.nn.Parameter(ie.log_lengths.detach().clone())  # learnable
+        agent.compile_update()
+        rollout(agent, plant, 3, progress=False)
+        inputs, _ = agent.sensors.read(plant.observe()[0])
+        held = {k: v.clone() for k, v in agent.state_dict().items()}
+        given = {u: {k: v.clone() for k, v in d.items()} for u, d in inputs.items()}
+        first = agent.update(inputs)
+        kept = first.beliefs["extrinsic"][0].clone()
+        second = agent.update(inputs)
+        for key, value in agent.state_dict().items():
+            assert torch.equal(value, held[key]), key
+        for unit, values in inputs.items():
+            for key, value in values.items():
+                assert torch.equal(value, given[unit][key]), f"{unit}/{key}"
+        assert torch.equal(first.beliefs["extrinsic"][0], kept)  # the second call did not overwrite the first's
+        assert first.beliefs["extrinsic"][0].data_ptr() != second.beliefs["extrinsic"][0].data_ptr()
+        assert not first.free_energy.requires_grad
+
+        with torch.no_grad():
+            ie.log_lengths += 0.1
+        moved = agent.update(inputs)
+        compiled, agent._compiled = agent._compiled, None
+        eager = agent.update(inputs)
+        assert_close(moved.free_energy, eager.free_energy, TOL, msg="after a parameter step")
+        assert not torch.allclose(moved.free_energy, first.free_energy)
+        assert len(compiled.graphs) == 1
+
+
+def test_traced_update_traces_again_for_new_shapes_and_settings():
+    """A new batch size, ``dt`` or a buffer replaced by one of another shape gets its own graph; the
+    same structure reuses one."""
+    from pcaif.hierarchy import PosturePath
+
+    with default_dtype("float64"):
+        cfg = resolve_config("reach_avoid", {"dtype": "float64", "plan_iters": 5, "substeps": 1})
+        agent, plant = build_job(get_task("reach_avoid")(cfg))
+        agent.compile_update(inductor=False)
+        compiled = agent._compiled
+        rollout(agent, plant, 2, progress=False)
+        assert len(compiled.graphs) == 1
+        path = agent.units["intrinsic"].dynamics
+        assert isinstance(path, PosturePath)
+        waypoints = path.waypoints
+        path.set_path(torch.cat([waypoints, waypoints[:, -1:]], dim=1))  # one more waypoint: another shape
+        out = agent.step(plant.observe()[0])
+        assert len(compiled.graphs) == 1  # the same key, traced again for the new buffer
+        compiled_fe = out.free_energy
+        agent.dt = agent.dt / 2
+        rollout(agent, plant, 1, progress=False, reset=False)
+        assert len(compiled.graphs) == 2
+    assert torch.isfinite(compiled_fe).all()

@@ -12,11 +12,18 @@ from pcaif.config import parse_overrides
 from pcaif.runner import resolve_config
 from pcaif.tasks import get_task
 
+#: the step's checks in eager mode and with the traced update (whose graph reports non-finite values;
+#: ``inductor=False`` runs the same graph uncompiled, so these tests need no compilation)
+MODES = ["eager", "traced"]
 
-def reach_agent(**overrides):
+
+def reach_agent(mode="eager", **overrides):
     cfg = resolve_config("reach", overrides)
     job = get_task("reach")(cfg)
-    return job.build()
+    agent, plant = job.build()
+    if mode == "traced":
+        agent.compile_update(inductor=False)
+    return agent, plant
 
 
 def snapshot(agent):
@@ -43,8 +50,9 @@ def test_precision_that_does_not_broadcast():
         agent.step(inputs={"arm": {"p": torch.zeros(1, 1, 3)}})
 
 
-def test_wrong_observation_shape_leaves_agent_unchanged():
-    agent, plant = reach_agent()
+@pytest.mark.parametrize("mode", MODES)
+def test_wrong_observation_shape_leaves_agent_unchanged(mode):
+    agent, plant = reach_agent(mode)
     obs = plant.reset(0)
     agent.step(obs)
     before = snapshot(agent)
@@ -59,33 +67,40 @@ def test_wrong_observation_shape_leaves_agent_unchanged():
     assert_unchanged(agent, before)
 
 
-def test_wrong_batch_size_is_named():
-    agent, plant = reach_agent()
+@pytest.mark.parametrize("mode", MODES)
+def test_wrong_batch_size_is_named(mode):
+    agent, plant = reach_agent(mode)
     obs = plant.reset(0)
     bad = dict(obs, joint_angles=torch.zeros(4, 1), joint_velocities=torch.zeros(4, 1))
     with pytest.raises(ValueError, match=r"unit 'arm', input 'proprio': expected shape \(1, \*, \*\), got \(4, 2, 1\)"):
         agent.step(bad)
 
 
-def test_nan_observation_leaves_agent_unchanged():
-    agent, plant = reach_agent()
+@pytest.mark.parametrize("mode", MODES)
+def test_nan_observation_leaves_agent_unchanged(mode):
+    agent, plant = reach_agent(mode)
     obs = plant.reset(0)
     before = snapshot(agent)
     with pytest.raises(ValueError, match="observation 'joint_angles': contains NaN or Inf"):
         agent.step(dict(obs, joint_angles=torch.full((1, 1), math.nan)))
     assert_unchanged(agent, before)
+    with pytest.raises(ValueError, match="unit 'arm', input 'target': contains NaN or Inf"):
+        agent.step(obs, inputs={"arm": {"target": torch.full((1, 1, 2), math.inf)}})
+    assert_unchanged(agent, before)
 
 
-def test_missing_observation():
-    agent, plant = reach_agent()
+@pytest.mark.parametrize("mode", MODES)
+def test_missing_observation(mode):
+    agent, plant = reach_agent(mode)
     obs = plant.reset(0)
     del obs["joint_velocities"]
     with pytest.raises(ValueError, match="observation 'joint_velocities' missing"):
         agent.step(obs)
 
 
-def test_diverging_dt_names_the_unit_and_leaves_agent_unchanged():
-    agent, plant = reach_agent(dt=50.0, dt_action=0.1)
+@pytest.mark.parametrize("mode", MODES)
+def test_diverging_dt_names_the_unit_and_leaves_agent_unchanged(mode):
+    agent, plant = reach_agent(mode, dt=50.0, dt_action=0.1)
     obs = plant.reset(0)
     with pytest.raises(DivergenceError) as info:
         for _ in range(100):

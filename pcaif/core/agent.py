@@ -10,6 +10,7 @@ from torch import nn
 
 from .action import ActionMap
 from .buffers import ResizableBuffers
+from .compiled import CompiledUpdate
 from .errors import DivergenceError
 from .generalized import shift
 from .sensors import SensorMap
@@ -133,14 +134,14 @@ class Agent(ResizableBuffers):
     # ------------------------------------------------------------------ beliefs
     def beliefs(self) -> Beliefs:
         """Current beliefs ``{unit: (μ̃ₓ, μ̃ᵥ)}`` (the stored tensors; clone before changing them)."""
-        return {name: (u.mu_x, u.mu_v) for name, u in self.units.items()}
+        return {name: (u._buffers["mu_x"], u._buffers["mu_v"]) for name, u in self.units.items()}
 
     def set_beliefs(self, beliefs: Beliefs) -> None:
         for name, (mu_x, mu_v) in beliefs.items():
-            unit = self.units[name]
-            unit.mu_x = mu_x.detach()
+            buffers = self.units[name]._buffers  # beliefs are buffers: stored without nn.Module.__setattr__'s search
+            buffers["mu_x"] = mu_x.detach()
             if mu_v is not None:
-                unit.mu_v = mu_v.detach()
+                buffers["mu_v"] = mu_v.detach()
 
     # ------------------------------------------------------------------ energy
     def energy_terms(self, inputs: Inputs, beliefs: Beliefs | None = None) -> dict[str, torch.Tensor]:
@@ -192,26 +193,25 @@ class Agent(ResizableBuffers):
     def _functional_steps(self, beliefs: Beliefs, inputs: Inputs, action) -> Update:
         return self._run_substeps(self._functional_update, beliefs, inputs, action)
 
-    def compile_update(self, cpp_wrapper: bool = True, **compile_kwargs) -> Agent:
-        """Use a ``torch.compile``-d, ``torch.func``-differentiated :meth:`update` from now on.
+    def compile_update(self, options: dict | None = None, *, inductor: bool = True) -> Agent:
+        """Use a traced and compiled :meth:`update` from now on (:class:`~pcaif.core.compiled.CompiledUpdate`).
 
         The same equations as the eager path (one gradient of the summed free energy), written as a
-        pure function of ``(beliefs, inputs, action)``; the ``substeps`` Euler steps of one plant step are
-        unrolled into one graph, so a plant step is one call whatever their number. The first steps pay
-        the compilation (seconds); afterwards a step costs a fraction of the eager one at small batch
-        sizes. Changing ``substeps`` afterwards recompiles.
+        pure function of ``(beliefs, inputs, action)`` and differentiated with ``torch.func.grad``; the
+        ``substeps`` Euler steps of one plant step are unrolled, traced into one graph of tensor ops and
+        compiled to C++ by inductor. The first call pays the compilation (10–30 s); afterwards an update
+        costs tens of microseconds at batch 1. The trace fixes the agent's structure and Python settings;
+        tensors (beliefs, inputs, parameters, buffers) stay live, and a new shape, dtype, device, ``dt``
+        or ``substeps`` traces again. After changing another Python setting, call this again.
 
         Args:
-            cpp_wrapper: let inductor call its kernels from C++ rather than Python (its ``cpp_wrapper``
-                option): a third less per call at batch 1, a slower first compilation.
-            compile_kwargs: passed to ``torch.compile``.
+            options: inductor options, over :data:`~pcaif.core.compiled.INDUCTOR_OPTIONS`.
+            inductor: ``False`` runs the traced graph op by op, uncompiled (debugging, tests of the trace).
 
         Returns:
             ``self``.
         """
-        # static shapes: a new batch size recompiles (jvp inside the graph does not trace with symbolic shapes)
-        options = {"cpp_wrapper": cpp_wrapper, **compile_kwargs.pop("options", {})}
-        self._compiled = torch.compile(self._functional_steps, **{"dynamic": False, "options": options, **compile_kwargs})
+        self._compiled = CompiledUpdate(self, options, inductor)
         return self
 
     def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:
@@ -282,21 +282,44 @@ class Agent(ResizableBuffers):
             ValueError: bad input (shape, NaN/Inf, missing modality); the agent is unchanged.
             DivergenceError: the update produced NaN/Inf; the agent is unchanged.
         """
-        sensed, pending = self.sensors.read(obs) if obs is not None else ({}, [])
+        compiled = self._compiled is not None  # the compiled graph tells whether its inputs are finite
+        sensed, pending = self.sensors.read(obs, finite=not compiled) if obs is not None else ({}, [])
         self.check_inputs(sensed, finite=False)  # the sensors checked the plant's values
-        self.check_inputs(inputs or {})
+        self.check_inputs(inputs or {}, finite=not compiled)
         for name, extra in (inputs or {}).items():
             sensed.setdefault(name, {}).update(extra)
-        new_beliefs, new_action, free_energy, terms = self.update(sensed)
-        self._check_finite(new_beliefs, new_action)
+        finite = None
+        if compiled:
+            update, inputs_finite, finite = self._compiled.checked(self.beliefs(), sensed, self.action)
+            if not inputs_finite:
+                self._raise_non_finite(obs, inputs, sensed)
+        else:
+            update = self.update(sensed)
+        new_beliefs, new_action, free_energy, terms = update
+        self._check_finite(new_beliefs, new_action, finite)
         self.set_beliefs(new_beliefs)
         if new_action is not None:
-            self.action = new_action
+            self._buffers["action"] = new_action  # a buffer, stored as set_beliefs stores the beliefs
         self.sensors.commit(pending)
         self.t += 1
         return StepOutput(free_energy, terms, self.action)
 
-    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None) -> None:
+    def _raise_non_finite(self, obs, inputs: Inputs | None, sensed: Inputs) -> None:
+        """The eager checks' error for a step whose compiled graph saw a non-finite input."""
+        if obs is not None:
+            self.sensors.read(obs)
+        self.check_inputs(inputs or {})
+        self.check_inputs(sensed)
+        for name, (mu_x, mu_v) in self.beliefs().items():
+            if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
+                raise DivergenceError(f"unit '{name}': the stored beliefs contain NaN/Inf (set by hand?)")
+        raise DivergenceError(f"the stored action contains NaN/Inf at step {int(self.t)}")
+
+    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None, finite: bool | None = None) -> None:
+        """Raise :class:`DivergenceError` if the new beliefs or action hold NaN/Inf; ``finite`` is what the
+        compiled graph found (``True``: nothing to check), ``None`` when it is not known."""
+        if finite:
+            return
         for name, (mu_x, mu_v) in beliefs.items():
             if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
                 raise DivergenceError(

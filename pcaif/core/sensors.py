@@ -54,12 +54,14 @@ class Sensor(ResizableBuffers):
         self.register_buffer("history", None)  # (B, orders, *O), newest sample first
         self.register_buffer("count", torch.zeros((), dtype=torch.long))
 
-    def read(self, obs: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Return the observation ``(B, Ko, *O)`` and the new history (committed by :meth:`commit`)."""
+    def read(self, obs: Mapping[str, torch.Tensor], finite: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Return the observation ``(B, Ko, *O)`` and the new history (committed by :meth:`commit`).
+
+        ``finite=False`` skips the NaN/Inf check of the plant's values (the compiled update checks them)."""
         for key in self.sources:
             if key not in obs:
                 raise ValueError(f"sensor '{self.unit}/{self.modality}': observation '{key}' missing (got {sorted(obs)})")
-            check_tensor(f"observation '{key}'", obs[key])
+            check_tensor(f"observation '{key}'", obs[key], finite=finite)
         if len(self.sources) > 1 or self.stack:
             shapes = {k: tuple(obs[k].shape) for k in self.sources}
             if len(set(shapes.values())) > 1:
@@ -69,7 +71,7 @@ class Sensor(ResizableBuffers):
                 return stacked, None
             sample = stacked
         else:
-            sample = self.scale * obs[self.sources[0]]
+            sample = obs[self.sources[0]] if self.scale == 1 else self.scale * obs[self.sources[0]]
         if self.embed_orders == 1:
             return sample.unsqueeze(1), None
         if self.history is None or self.history.shape[0] != sample.shape[0] or self.count == 0:
@@ -85,7 +87,7 @@ class Sensor(ResizableBuffers):
 
     def commit(self, history: torch.Tensor | None) -> None:
         if history is not None:
-            self.history = history
+            self._buffers["history"] = history  # a buffer: stored without nn.Module.__setattr__'s search
             self.count += 1
 
     def reset(self) -> None:
@@ -100,11 +102,11 @@ class SensorMap(nn.Module):
         super().__init__()
         self.sensors = nn.ModuleList(sensors)
 
-    def read(self, obs: Mapping[str, torch.Tensor]):
+    def read(self, obs: Mapping[str, torch.Tensor], finite: bool = True):
         inputs: dict[str, dict[str, torch.Tensor]] = {}
         pending = []
         for sensor in self.sensors:
-            value, history = sensor.read(obs)
+            value, history = sensor.read(obs, finite)
             inputs.setdefault(sensor.unit, {})[sensor.modality] = value
             pending.append((sensor, history))
         return inputs, pending

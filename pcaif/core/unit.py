@@ -313,7 +313,11 @@ class Unit(ResizableBuffers):
 
     def check_inputs(self, inputs: Mapping[str, torch.Tensor], finite: bool = True) -> None:
         """Raise ``ValueError`` naming the field if an input has the wrong batch size (or is not finite)."""
+        batch = self.batch_size
         for key, value in inputs.items():
+            fits = isinstance(value, torch.Tensor) and value.dim() > 0 and value.shape[0] == batch
+            if fits and not (finite and not torch.isfinite(value).all()):
+                continue  # the common case, without building the messages
             name = f"unit '{self.name}', input '{key}'"
             check_tensor(name, value, None, finite=False)
-            check_tensor(name, value, (self.batch_size,) + (None,) * (value.dim() - 1), finite=finite)
+            check_tensor(name, value, (batch,) + (None,) * (value.dim() - 1), finite=finite)

@@ -118,10 +118,10 @@ class HybridAgent(Agent):
             unit.mu_v = self.causes[h.cause].probs.to(unit.mu_x).unsqueeze(1).clone()  # (B, 1, M)
 
     # ------------------------------------------------------------------ step
-    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None) -> None:
+    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None, finite: bool | None = None) -> None:
         # called by Agent.step on the new beliefs before any state changes: the evidence is computed
         # (and checked) here too, so a non-finite log-evidence also leaves the agent unchanged
-        super()._check_finite(beliefs, action)
+        super()._check_finite(beliefs, action, finite)
         self._pending = {}
         for name, h in self.hybrids.items():
             evidence = h.log_evidence(self.units[name], beliefs[name][0], self.causes[h.cause].probs)
