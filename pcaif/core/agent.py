@@ -14,7 +14,7 @@ from .compiled import CompiledUpdate
 from .errors import DivergenceError
 from .generalized import shift
 from .sensors import SensorMap
-from .unit import Beliefs, Unit
+from .unit import Beliefs, Unit, flatten_beliefs, unflatten_beliefs
 
 __all__ = ["Agent", "StepOutput", "Update", "Inputs"]
 
@@ -25,6 +25,14 @@ Inputs = Mapping[str, Mapping[str, torch.Tensor]]
 def _leaves(beliefs: Beliefs) -> Beliefs:
     """Detached copies of the beliefs that require grad: the leaves of one step's graph."""
     return {n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_()) for n, (x, v) in beliefs.items()}
+
+
+def _non_finite_unit(beliefs: Beliefs) -> str | None:
+    """The first unit whose beliefs hold NaN/Inf, or ``None``."""
+    for name, (mu_x, mu_v) in beliefs.items():
+        if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
+            return name
+    return None
 
 
 class Update(NamedTuple):
@@ -240,13 +248,10 @@ class Agent(ResizableBuffers):
         return self._integrate(leaves, grads, obs_p, action, free_energy, terms)
 
     def _functional_update(self, beliefs: Beliefs, inputs: Inputs, action):
-        names = list(beliefs)
-        flat = [t for pair in beliefs.values() for t in pair if t is not None]
-        has_v = [beliefs[n][1] is not None for n in names]
+        flat, structure = flatten_beliefs(beliefs)
 
         def total(flat, obs_p):
-            it = iter(flat)
-            rebuilt = {n: (next(it), next(it) if hv else None) for n, hv in zip(names, has_v, strict=True)}
+            rebuilt = unflatten_beliefs(iter(flat), structure)
             free_energy, terms = self.free_energy(self._with_proprio_obs(inputs, obs_p), rebuilt)
             return free_energy.sum(), (free_energy, terms)
 
@@ -310,9 +315,9 @@ class Agent(ResizableBuffers):
             self.sensors.read(obs)
         self.check_inputs(inputs or {})
         self.check_inputs(sensed)
-        for name, (mu_x, mu_v) in self.beliefs().items():
-            if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
-                raise DivergenceError(f"unit '{name}': the stored beliefs contain NaN/Inf (set by hand?)")
+        name = _non_finite_unit(self.beliefs())
+        if name is not None:
+            raise DivergenceError(f"unit '{name}': the stored beliefs contain NaN/Inf (set by hand?)")
         raise DivergenceError(f"the stored action contains NaN/Inf at step {int(self.t)}")
 
     def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None, finite: bool | None = None) -> None:
@@ -320,13 +325,13 @@ class Agent(ResizableBuffers):
         compiled graph found (``True``: nothing to check), ``None`` when it is not known."""
         if finite:
             return
-        for name, (mu_x, mu_v) in beliefs.items():
-            if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
-                raise DivergenceError(
-                    f"unit '{name}': belief update at step {int(self.t)} produced NaN/Inf; the integration "
-                    f"is unstable at dt={self.dt} with {self.substeps} substep(s): try a smaller dt, more substeps "
-                    "or smaller precisions"
-                )
+        name = _non_finite_unit(beliefs)
+        if name is not None:
+            raise DivergenceError(
+                f"unit '{name}': belief update at step {int(self.t)} produced NaN/Inf; the integration "
+                f"is unstable at dt={self.dt} with {self.substeps} substep(s): try a smaller dt, more substeps "
+                "or smaller precisions"
+            )
         if action is not None and not torch.isfinite(action).all():
             raise DivergenceError(
                 f"action produced NaN/Inf at step {int(self.t)}: try a smaller dt_action (now {self.dt_action})"

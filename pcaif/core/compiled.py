@@ -10,6 +10,8 @@ import torch
 from torch import nn
 from torch.fx.experimental.proxy_tensor import make_fx
 
+from .unit import flatten_beliefs, unflatten_beliefs
+
 __all__ = ["CompiledUpdate", "MAX_GRAPHS"]
 
 #: graphs kept per agent before a warning that something changes every step (a shape, a dtype, ``dt``)
@@ -87,12 +89,7 @@ class CompiledUpdate:
     def checked(self, beliefs, inputs, action) -> tuple:
         """``(update, inputs_finite, finite)``: the update, whether every belief, input and the action were
         finite, and whether the new beliefs and action are (computed in the graph, one read)."""
-        flat, structure = [], []
-        for name, (mu_x, mu_v) in beliefs.items():
-            flat.append(mu_x)
-            if mu_v is not None:
-                flat.append(mu_v)
-            structure.append((name, mu_v is not None))
+        flat, structure = flatten_beliefs(beliefs)
         input_keys = tuple([(unit, tuple(values)) for unit, values in inputs.items()])
         for values in inputs.values():
             flat.extend(values.values())
@@ -101,7 +98,7 @@ class CompiledUpdate:
         flat = [t.contiguous() for t in flat]  # the graph was compiled for contiguous inputs
         agent = self.agent
         key = (
-            tuple(structure),
+            structure,
             input_keys,
             action is not None,
             tuple([(t.shape, t.dtype, t.get_device()) for t in flat]),
@@ -123,7 +120,7 @@ class CompiledUpdate:
             state = [d[n] for d, n in graph.state]
         out = graph.fn(*[flat[i] for i in graph.call_index], *state)
         it = iter(out)
-        new_beliefs = {name: (next(it), next(it) if has_v else None) for name, has_v in structure}
+        new_beliefs = unflatten_beliefs(it, structure)
         new_action = next(it) if graph.has_action else None
         free_energy, flags = next(it), next(it)
         terms = dict(zip(graph.terms, it, strict=True))
@@ -147,14 +144,13 @@ class CompiledUpdate:
         def update(*tensors):
             call, state = tensors[:n_call], dict(zip(names, tensors[n_call:], strict=True))
             it = iter(call)
-            bel = {name: (next(it), next(it) if has_v else None) for name, has_v in structure}
+            bel = unflatten_beliefs(it, structure)
             inp = {unit: {k: next(it) for k in keys} for unit, keys in input_keys}
             act = next(it) if action is not None else None
             out = torch.func.functional_call(steps, state, (bel, inp, act))
             terms[:] = list(out.terms)
             has_action[:] = [out.action is not None]
-            outs = [t for name in bel for t in out.beliefs[name] if t is not None]
-            outs += [] if out.action is None else [out.action]
+            outs = flatten_beliefs(out.beliefs)[0] + ([] if out.action is None else [out.action])
             flags = torch.stack([_all_finite(call), _all_finite(outs)])
             return (*outs, out.free_energy, flags, *out.terms.values())
 
@@ -168,9 +164,10 @@ class CompiledUpdate:
             if not node.users:
                 gm.graph.erase_node(node)
         gm.recompile()
+        call_index = [i for i in used if i < n_call]
         modules = dict(steps.named_modules())
         state = []
-        for i in used[len([i for i in used if i < n_call]) :]:
+        for i in used[len(call_index) :]:
             owner, _, attr = names[i - n_call].rpartition(".")
             module = modules[owner]
             state.append((module._parameters if attr in module._parameters else module._buffers, attr))
@@ -180,7 +177,7 @@ class CompiledUpdate:
             fn = torch.no_grad()(gm)  # op by op: no autograd history through learnable parameters
         return _Graph(
             fn=fn,
-            call_index=[i for i in used if i < n_call],
+            call_index=call_index,
             state=state,
             state_layout=[(d[n].shape, d[n].stride()) for d, n in state],
             state_seen=[d[n] for d, n in state],

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import torch
 from torch import nn
@@ -13,10 +13,38 @@ from .errors import check_tensor
 from .generalized import shift, shift_by
 from .precision import Precision, as_float_tensor
 
-__all__ = ["Unit", "Likelihood", "Prior", "Constraint", "Beliefs", "generalized_prediction"]
+__all__ = [
+    "Unit",
+    "Likelihood",
+    "Prior",
+    "Constraint",
+    "Beliefs",
+    "flatten_beliefs",
+    "generalized_prediction",
+    "unflatten_beliefs",
+]
 
 #: ``{unit name: (mu_x (B, K, *S), mu_v (B, Kv, *C) or None)}``
 Beliefs = dict[str, tuple[torch.Tensor, torch.Tensor | None]]
+
+
+def flatten_beliefs(beliefs: Beliefs) -> tuple[list[torch.Tensor], tuple[tuple[str, bool], ...]]:
+    """The belief tensors in order (``μ̃ₓ`` then ``μ̃ᵥ`` when a unit has one) and the structure
+    ``((unit, has causes), ...)`` that :func:`unflatten_beliefs` rebuilds them from."""
+    flat, structure = [], []
+    for name, (mu_x, mu_v) in beliefs.items():
+        flat.append(mu_x)
+        if mu_v is not None:
+            flat.append(mu_v)
+        structure.append((name, mu_v is not None))
+    return flat, tuple(structure)
+
+
+def unflatten_beliefs(tensors: Iterator[torch.Tensor], structure: tuple[tuple[str, bool], ...]) -> Beliefs:
+    """The beliefs of :func:`flatten_beliefs`, taking their tensors from the iterator ``tensors``."""
+    return {name: (next(tensors), next(tensors) if has_v else None) for name, has_v in structure}
+
+
 #: ``g(x, v)`` or ``f(x, v)``: ``x`` is the 0th order ``(B, *S)``, ``v`` the whole cause path or None.
 StateFn = Callable[[torch.Tensor, torch.Tensor | None], torch.Tensor]
 
