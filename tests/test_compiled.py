@@ -88,7 +88,7 @@ def test_compiled_substeps_are_one_graph_and_follow_changes():
         one = agent.update(inputs, beliefs)
         compiled, agent._compiled = agent._compiled, None
         assert_close(one.beliefs["arm"][0], agent.update(inputs, beliefs).beliefs["arm"][0], TOL, msg="after substeps = 1")
-    assert [key[-3] for key in compiled.graphs] == [3, 1]  # one graph a substeps value
+    assert [key[-1].substeps for key in compiled.graphs] == [3, 1]  # one graph a substeps value
 
 
 def test_compiled_update_is_pure_and_follows_parameters():
@@ -150,3 +150,58 @@ def test_traced_update_traces_again_for_new_shapes_and_settings():
         rollout(agent, plant, 1, progress=False, reset=False)
         assert len(compiled.graphs) == 2
     assert torch.isfinite(compiled_fe).all()
+
+
+def test_compiled_update_of_a_function_and_its_module():
+    """``CompiledUpdate`` compiles any pure update function over the module whose state it reads (here a
+    quadratic energy, not an agent): it equals the eager call, reads the module's parameters live, and
+    traces again for a new static argument."""
+    from torch import nn
+
+    from pcaif.core.compiled import CompiledUpdate
+    from pcaif.core.update import StepSizes, UpdateFunction
+
+    class Quadratic(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.pi = nn.Parameter(torch.tensor([1.0, 2.0], dtype=torch.float64))
+
+        def energy(self, inputs, beliefs):
+            error = inputs["u"]["o"] - beliefs["u"][0][:, :1]  # (B, 1, 2)
+            term = 0.5 * (self.pi * error**2).sum((1, 2))
+            return term, {"u/lik": term}
+
+    module = Quadratic()
+    fn = UpdateFunction(module.energy, {})
+    compiled = CompiledUpdate(fn, module, inductor=False)
+    beliefs = {"u": (torch.randn(3, 2, 2, dtype=torch.float64), None)}
+    inputs = {"u": {"o": torch.randn(3, 1, 2, dtype=torch.float64)}}
+    for sizes in (StepSizes(0.1, 0.1, 2), StepSizes(0.1, 0.1, 2), StepSizes(0.05, 0.1, 3)):
+        with torch.no_grad():
+            module.pi += 0.5  # an optimiser's step, in place
+        got, eager = compiled(beliefs, inputs, None, sizes), fn(beliefs, inputs, None, sizes)
+        assert got.action is None and eager.action is None
+        assert_close(got.beliefs["u"][0], eager.beliefs["u"][0], TOL, msg=f"beliefs at {sizes}")
+        assert_close(got.terms["u/lik"], eager.terms["u/lik"], TOL, msg=f"terms at {sizes}")
+    assert [key[-1] for key in compiled.graphs] == [StepSizes(0.1, 0.1, 2), StepSizes(0.05, 0.1, 3)]
+
+
+def test_traced_update_under_inference_mode_equals_eager():
+    """The trace records its own gradient, so a compiled agent also steps (and traces) under
+    ``torch.inference_mode()``, as the eager one does under ``torch.no_grad()``."""
+    with default_dtype("float64"):
+        outs = {}
+        for mode in ("eager", "traced"):
+            cfg = resolve_config("track", {"dtype": "float64"})
+            agent, plant = build_job(get_task("track")(cfg))
+            if mode == "traced":
+                agent.compile_update(inductor=False)
+            obs = plant.reset(0)
+            with torch.no_grad() if mode == "eager" else torch.inference_mode():
+                for _ in range(3):
+                    out = agent.step(obs)
+                    obs, _ = plant.step(out.action)
+                agent.dt = agent.dt / 2  # traced again, from tensors made in inference mode
+                outs[mode] = agent.step(obs)
+    assert_close(outs["traced"].free_energy, outs["eager"].free_energy, TOL)
+    assert_close(outs["traced"].action, outs["eager"].action, TOL)

@@ -90,6 +90,27 @@ def test_nan_observation_leaves_agent_unchanged(mode):
 
 
 @pytest.mark.parametrize("mode", MODES)
+def test_non_finite_stored_state_is_named_and_left_unchanged(mode):
+    """NaN/Inf set by hand in the stored beliefs or action: one error in both modes, nothing stored."""
+    agent, plant = reach_agent(mode)
+    obs = plant.reset(0)
+    agent.step(obs)
+    agent.units["arm"].mu_x[0, 0, 0] = math.nan
+    before = snapshot(agent)
+    exact = {"rtol": 0, "atol": 0, "equal_nan": True}  # the NaN stays where it was put
+    with pytest.raises(DivergenceError, match=r"unit 'arm': the stored beliefs contain NaN/Inf \(set by hand\?\)"):
+        agent.step(obs)
+    torch.testing.assert_close(agent.state_dict(), before, **exact)
+    agent.reset()
+    agent.step(obs)
+    agent.action[0, 0] = math.inf
+    before = snapshot(agent)
+    with pytest.raises(DivergenceError, match="the stored action contains NaN/Inf at step 1"):
+        agent.step(obs)
+    torch.testing.assert_close(agent.state_dict(), before, **exact)
+
+
+@pytest.mark.parametrize("mode", MODES)
 def test_missing_observation(mode):
     agent, plant = reach_agent(mode)
     obs = plant.reset(0)

@@ -1,7 +1,7 @@
 """Core of pcaif: precisions, units, the agent, sensors, action maps, intentions."""
 
 from .action import ActionMap, LinearActionMap
-from .agent import Agent, Inputs, StepOutput
+from .agent import Agent, StepOutput
 from .errors import DivergenceError
 from .generalized import shift, shift_by
 from .group import AgentGroup
@@ -9,6 +9,7 @@ from .intention import Attractor, Intentions
 from .precision import Precision, gaussian_energy
 from .sensors import Sensor, SensorMap
 from .unit import Beliefs, Constraint, Likelihood, Prior, Unit, generalized_prediction
+from .update import Inputs, StepSizes, Update, UpdateFunction
 
 __all__ = [
     "ActionMap",
@@ -27,7 +28,10 @@ __all__ = [
     "Sensor",
     "SensorMap",
     "StepOutput",
+    "StepSizes",
     "Unit",
+    "Update",
+    "UpdateFunction",
     "gaussian_energy",
     "generalized_prediction",
     "shift",

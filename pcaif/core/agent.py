@@ -11,20 +11,12 @@ from torch import nn
 from .action import ActionMap
 from .buffers import ResizableBuffers
 from .compiled import CompiledUpdate
-from .errors import DivergenceError
-from .generalized import shift
+from .errors import DivergenceError, check_tensor
 from .sensors import SensorMap
-from .unit import Beliefs, Unit, flatten_beliefs, unflatten_beliefs
+from .unit import Beliefs, Unit, input_label
+from .update import Inputs, StepSizes, Update, UpdateFunction, finite_flags, flat_arguments, leaves
 
 __all__ = ["Agent", "StepOutput", "Update", "Inputs"]
-
-#: ``{unit name: {modality or 'eta_x'/'eta_v': tensor}}``
-Inputs = Mapping[str, Mapping[str, torch.Tensor]]
-
-
-def _leaves(beliefs: Beliefs) -> Beliefs:
-    """Detached copies of the beliefs that require grad: the leaves of one step's graph."""
-    return {n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_()) for n, (x, v) in beliefs.items()}
 
 
 def _non_finite_unit(beliefs: Beliefs) -> str | None:
@@ -33,15 +25,6 @@ def _non_finite_unit(beliefs: Beliefs) -> str | None:
         if not torch.isfinite(mu_x).all() or (mu_v is not None and not torch.isfinite(mu_v).all()):
             return name
     return None
-
-
-class Update(NamedTuple):
-    """What :meth:`Agent.update` returns; nothing in the agent is changed."""
-
-    beliefs: Beliefs  #: ``{unit: (μ̃ₓ, μ̃ᵥ)}`` after the update
-    action: torch.Tensor | None  #: ``(B, A)`` after the update
-    free_energy: torch.Tensor  #: ``(B,)`` before the update
-    terms: dict[str, torch.Tensor]  #: ``{"unit/term": (B,)}`` before the update
 
 
 class StepOutput(NamedTuple):
@@ -63,6 +46,8 @@ class Agent(ResizableBuffers):
     * action (``eq:motor``): ``a ← a − Δt_a (∂õ_p/∂a)ᵀ ∂F/∂õ_p`` through the :class:`ActionMap`.
 
     Batch elements never interact: ``F`` is a sum of per-agent terms, so every gradient is per agent.
+    The update is one pure function, :class:`~pcaif.core.update.UpdateFunction`, run eagerly or traced
+    and compiled (:meth:`compile_update`).
 
     Args:
         units: the units; their names must be unique.
@@ -170,17 +155,36 @@ class Agent(ResizableBuffers):
         terms = self.energy_terms(inputs, beliefs)
         return torch.stack(list(terms.values())).sum(0), terms
 
-    def check_inputs(self, inputs: Inputs, finite: bool = True) -> None:
-        """Batch sizes (and finiteness) of every input; unknown units are reported by :meth:`energy_terms`."""
+    def check_inputs(self, inputs: Inputs) -> None:
+        """Batch sizes of every input; unknown units are reported by :meth:`energy_terms`, NaN/Inf by :meth:`step`."""
         for name, unit_inputs in inputs.items():
             if name in self.units:
-                self.units[name].check_inputs(unit_inputs, finite)
+                self.units[name].check_inputs(unit_inputs)
 
     # ------------------------------------------------------------------ update
-    def update(self, inputs: Inputs, beliefs: Beliefs | None = None, action: torch.Tensor | None = None):
+    def update_function(self) -> UpdateFunction:
+        """The pure update of one plant step, over this agent's :meth:`free_energy`, cause rates and action map.
+
+        It reads the agent's parameters and buffers, and changes nothing; call it with
+        ``(beliefs, inputs, action, agent.step_sizes())``.
+        """
+        rates = {name: unit.cause_rate for name, unit in self.units.items() if unit.cause_shape is not None}
+        return UpdateFunction(self.free_energy, rates, self.action_map)
+
+    def step_sizes(self) -> StepSizes:
+        """``(dt, dt_action, substeps)`` now."""
+        return StepSizes(self.dt, self.dt_action, self.substeps)
+
+    def update(self, inputs: Inputs, beliefs: Beliefs | None = None, action: torch.Tensor | None = None) -> Update:
         """One plant step's inference and action update as a function of ``(beliefs, inputs, action)``.
 
-        With ``substeps > 1`` the inputs stay fixed while beliefs and action take that many Euler steps.
+        ``eq:hidden_update``, ``eq:v_update`` and ``eq:motor`` (see the class docstring), with
+        ``substeps`` Euler steps on the same inputs.
+
+        Args:
+            inputs: ``{unit: {modality: o (B, Ko, *O)}}`` (and ``eta_x``/``eta_v`` priors read from the inputs).
+            beliefs: ``{unit: (μ̃ₓ (B, K, *S), μ̃ᵥ (B, Kv, *C) or None)}``; default the stored ones.
+            action: ``(B, A)``; default the stored one.
 
         Returns:
             an :class:`Update` ``(beliefs, action, free_energy, terms)``, the energies of the last substep
@@ -189,28 +193,18 @@ class Agent(ResizableBuffers):
         beliefs = self.beliefs() if beliefs is None else beliefs
         action = self.action if action is None else action
         if self._compiled is not None:
-            return self._compiled(beliefs, inputs, action)
-        return self._run_substeps(self._eager_update, beliefs, inputs, action)
-
-    def _run_substeps(self, substep, beliefs: Beliefs, inputs: Inputs, action) -> Update:
-        for _ in range(self.substeps):
-            out = substep(beliefs, inputs, action)
-            beliefs, action = out.beliefs, action if out.action is None else out.action
-        return out
-
-    def _functional_steps(self, beliefs: Beliefs, inputs: Inputs, action) -> Update:
-        return self._run_substeps(self._functional_update, beliefs, inputs, action)
+            return self._compiled(beliefs, inputs, action, self.step_sizes())
+        return self.update_function()(beliefs, inputs, action, self.step_sizes())
 
     def compile_update(self, options: dict | None = None, *, inductor: bool = True) -> Agent:
         """Use a traced and compiled :meth:`update` from now on (:class:`~pcaif.core.compiled.CompiledUpdate`).
 
-        The same equations as the eager path (one gradient of the summed free energy), written as a
-        pure function of ``(beliefs, inputs, action)`` and differentiated with ``torch.func.grad``; the
-        ``substeps`` Euler steps of one plant step are unrolled, traced into one graph of tensor ops and
+        The same function as the eager path (:meth:`update_function`), with the ``substeps`` Euler steps
+        of one plant step unrolled, traced into one graph of tensor ops, forward and gradient, and
         compiled to C++ by inductor. The first call pays the compilation (10–30 s); afterwards an update
         costs tens of microseconds at batch 1. The trace fixes the agent's structure and Python settings;
-        tensors (beliefs, inputs, parameters, buffers) stay live, and a new shape, dtype, device, ``dt``
-        or ``substeps`` traces again. After changing another Python setting, call this again.
+        tensors (beliefs, inputs, parameters, buffers) stay live, and a new shape, dtype, device, ``dt``,
+        ``dt_action`` or ``substeps`` traces again. After changing another Python setting, call this again.
 
         Args:
             options: inductor options, over :data:`~pcaif.core.compiled.INDUCTOR_OPTIONS`.
@@ -219,123 +213,77 @@ class Agent(ResizableBuffers):
         Returns:
             ``self``.
         """
-        self._compiled = CompiledUpdate(self, options, inductor)
+        self._compiled = CompiledUpdate(self.update_function(), self, options, inductor)
         return self
-
-    def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:
-        am = self.action_map
-        if am is None:
-            return None
-        if am.modality not in inputs.get(am.unit, {}):
-            raise ValueError(f"agent: the action map needs the observation '{am.unit}/{am.modality}', which the step did not get")
-        return inputs[am.unit][am.modality]
-
-    def _with_proprio_obs(self, inputs: Inputs, obs_p: torch.Tensor | None) -> dict:
-        inputs = {n: dict(d) for n, d in inputs.items()}
-        if obs_p is not None:
-            inputs[self.action_map.unit][self.action_map.modality] = obs_p
-        return inputs
-
-    def _eager_update(self, beliefs: Beliefs, inputs: Inputs, action):
-        leaves = _leaves(beliefs)
-        obs_p = self._proprio_obs(inputs)
-        obs_p = None if obs_p is None else obs_p.detach().requires_grad_()
-        with torch.enable_grad():
-            free_energy, terms = self.free_energy(self._with_proprio_obs(inputs, obs_p), leaves)
-            wrt = [t for pair in leaves.values() for t in pair if t is not None]
-            wrt += [obs_p] if obs_p is not None else []
-            grads = list(torch.autograd.grad(free_energy.sum(), wrt, allow_unused=True))
-        return self._integrate(leaves, grads, obs_p, action, free_energy, terms)
-
-    def _functional_update(self, beliefs: Beliefs, inputs: Inputs, action):
-        flat, structure = flatten_beliefs(beliefs)
-
-        def total(flat, obs_p):
-            rebuilt = unflatten_beliefs(iter(flat), structure)
-            free_energy, terms = self.free_energy(self._with_proprio_obs(inputs, obs_p), rebuilt)
-            return free_energy.sum(), (free_energy, terms)
-
-        obs_p = self._proprio_obs(inputs)
-        argnums = (0,) if obs_p is None else (0, 1)
-        grads, (free_energy, terms) = torch.func.grad(total, argnums=argnums, has_aux=True)(flat, obs_p)
-        grads = list(grads[0]) + list(grads[1:])
-        return self._integrate(beliefs, grads, obs_p, action, free_energy, terms)
-
-    def _integrate(self, beliefs: Beliefs, grads: list, obs_p, action, free_energy, terms):
-        dt, dt_action = self.dt / self.substeps, self.dt_action / self.substeps
-        new_beliefs = {}
-        for name, (mu_x, mu_v) in beliefs.items():
-            new_x = self._descend(mu_x, grads.pop(0), dt)
-            new_v = None if mu_v is None else self._descend(mu_v, grads.pop(0), dt, self.units[name].cause_rate)
-            new_beliefs[name] = (new_x, new_v)
-        new_action = None
-        if obs_p is not None:
-            grad_o = grads.pop(0)
-            grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
-            new_action = action - dt_action * self.action_map.vjp(action, grad_o)
-        return Update(new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()})
-
-    @staticmethod
-    def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float = 1.0) -> torch.Tensor:
-        grad = torch.zeros_like(mu) if grad is None else grad
-        return (mu + dt * (shift(mu) - rate * grad)).detach()
 
     def step(self, obs: Mapping[str, torch.Tensor] | None = None, inputs: Inputs | None = None) -> StepOutput:
         """Read the plant's observations ``obs`` (through the sensors) and/or explicit ``inputs``, infer and act.
+
+        The update (:meth:`update` at the stored beliefs and action) is checked once for finiteness
+        (:func:`~pcaif.core.update.finite_flags`: computed by the compiled graph, or after the eager update),
+        then by :meth:`_check_update`, and only then stored.
+
+        Args:
+            obs: the plant's observations ``{key: (B, *O)}``, read by the sensors.
+            inputs: ``{unit: {key: (B, …)}}``, added to (and over) what the sensors give.
 
         Raises:
             ValueError: bad input (shape, NaN/Inf, missing modality); the agent is unchanged.
             DivergenceError: the update produced NaN/Inf; the agent is unchanged.
         """
-        compiled = self._compiled is not None  # the compiled graph tells whether its inputs are finite
-        sensed, pending = self.sensors.read(obs, finite=not compiled) if obs is not None else ({}, [])
-        self.check_inputs(sensed, finite=False)  # the sensors checked the plant's values
-        self.check_inputs(inputs or {}, finite=not compiled)
+        sensed, pending = self.sensors.read(obs) if obs is not None else ({}, [])
+        self.check_inputs(sensed)
+        self.check_inputs(inputs or {})
         for name, extra in (inputs or {}).items():
             sensed.setdefault(name, {}).update(extra)
-        finite = None
-        if compiled:
-            update, inputs_finite, finite = self._compiled.checked(self.beliefs(), sensed, self.action)
-            if not inputs_finite:
-                self._raise_non_finite(obs, inputs, sensed)
+        beliefs, action, sizes = self.beliefs(), self.action, self.step_sizes()
+        if self._compiled is not None:
+            update, given_finite, new_finite = self._compiled.checked(beliefs, sensed, action, sizes)
         else:
-            update = self.update(sensed)
-        new_beliefs, new_action, free_energy, terms = update
-        self._check_finite(new_beliefs, new_action, finite)
-        self.set_beliefs(new_beliefs)
-        if new_action is not None:
-            self._buffers["action"] = new_action  # a buffer, stored as set_beliefs stores the beliefs
+            update = self.update_function()(beliefs, sensed, action, sizes)
+            new = flat_arguments(update.beliefs, {}, update.action)[0]
+            given_finite, new_finite = finite_flags(flat_arguments(beliefs, sensed, action)[0], new).tolist()
+        if not given_finite:
+            self._raise_non_finite_given(obs, inputs, sensed)
+        if not new_finite:
+            self._raise_divergence(update)
+        self._check_update(update)
+        self.set_beliefs(update.beliefs)
+        if update.action is not None:
+            self._buffers["action"] = update.action  # a buffer, stored as set_beliefs stores the beliefs
         self.sensors.commit(pending)
         self.t += 1
-        return StepOutput(free_energy, terms, self.action)
+        return StepOutput(update.free_energy, update.terms, self.action)
 
-    def _raise_non_finite(self, obs, inputs: Inputs | None, sensed: Inputs) -> None:
-        """The eager checks' error for a step whose compiled graph saw a non-finite input."""
+    def _check_update(self, update: Update) -> None:
+        """Called by :meth:`step` on a finite update before any state changes; a subclass raises here to
+        refuse it (the agent is then unchanged)."""
+
+    def _raise_non_finite_given(self, obs, inputs: Inputs | None, sensed: Inputs) -> None:
+        """Raise the error that names the first NaN/Inf a step was given: an observation the sensors read,
+        an explicit input, a sensed input, the stored beliefs or the stored action."""
         if obs is not None:
-            self.sensors.read(obs)
-        self.check_inputs(inputs or {})
-        self.check_inputs(sensed)
+            for key in self.sensors.sources:
+                check_tensor(f"observation '{key}'", obs[key])
+        for given in (inputs or {}, sensed):
+            for name, values in given.items():
+                for key, value in values.items():
+                    check_tensor(input_label(name, key), value)
         name = _non_finite_unit(self.beliefs())
         if name is not None:
             raise DivergenceError(f"unit '{name}': the stored beliefs contain NaN/Inf (set by hand?)")
         raise DivergenceError(f"the stored action contains NaN/Inf at step {int(self.t)}")
 
-    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None, finite: bool | None = None) -> None:
-        """Raise :class:`DivergenceError` if the new beliefs or action hold NaN/Inf; ``finite`` is what the
-        compiled graph found (``True``: nothing to check), ``None`` when it is not known."""
-        if finite:
-            return
-        name = _non_finite_unit(beliefs)
+    def _raise_divergence(self, update: Update) -> None:
+        """Raise :class:`DivergenceError` naming the first unit whose new beliefs, or else the action, hold NaN/Inf."""
+        name = _non_finite_unit(update.beliefs)
         if name is not None:
             raise DivergenceError(
                 f"unit '{name}': belief update at step {int(self.t)} produced NaN/Inf; the integration "
                 f"is unstable at dt={self.dt} with {self.substeps} substep(s): try a smaller dt, more substeps "
                 "or smaller precisions"
             )
-        if action is not None and not torch.isfinite(action).all():
-            raise DivergenceError(
-                f"action produced NaN/Inf at step {int(self.t)}: try a smaller dt_action (now {self.dt_action})"
-            )
+        raise DivergenceError(f"action produced NaN/Inf at step {int(self.t)}: try a smaller dt_action (now {self.dt_action})")
 
     # ------------------------------------------------------------------ inspection
     def gradient_components(self, inputs: Inputs) -> dict[str, dict[str, tuple]]:
@@ -343,16 +291,16 @@ class Agent(ResizableBuffers):
 
         For plots of what drives an update (``fig:example_reaching`` b); not used by :meth:`step`.
         """
-        leaves = _leaves(self.beliefs())
-        wrt_names = [(n, i) for n, pair in leaves.items() for i, t in enumerate(pair) if t is not None]
-        wrt = [leaves[n][i] for n, i in wrt_names]
+        wrt_beliefs = leaves(self.beliefs())
+        wrt_names = [(n, i) for n, pair in wrt_beliefs.items() for i, t in enumerate(pair) if t is not None]
+        wrt = [wrt_beliefs[n][i] for n, i in wrt_names]
         out = {}
         with torch.enable_grad():
-            terms = self.energy_terms(inputs, leaves)
+            terms = self.energy_terms(inputs, wrt_beliefs)
             for key, value in terms.items():
                 grads = torch.autograd.grad(value.sum(), wrt, allow_unused=True, retain_graph=True)
-                per_unit: dict[str, list] = {n: [None, None] for n in leaves}
+                per_unit: dict[str, list] = {n: [None, None] for n in wrt_beliefs}
                 for (n, i), g in zip(wrt_names, grads, strict=True):
-                    per_unit[n][i] = torch.zeros_like(leaves[n][i]) if g is None else g
+                    per_unit[n][i] = torch.zeros_like(wrt_beliefs[n][i]) if g is None else g
                 out[key] = {n: tuple(v) for n, v in per_unit.items()}
         return out

@@ -1,4 +1,4 @@
-"""The agent's update traced to one graph of tensor ops and compiled to C++ by inductor."""
+"""A pure update function traced to one graph of tensor ops and compiled to C++ by inductor."""
 
 from __future__ import annotations
 
@@ -11,10 +11,11 @@ from torch import nn
 from torch.fx.experimental.proxy_tensor import make_fx
 
 from .unit import flatten_beliefs, unflatten_beliefs
+from .update import Update, finite_flags, flat_arguments
 
 __all__ = ["CompiledUpdate", "MAX_GRAPHS"]
 
-#: graphs kept per agent before a warning that something changes every step (a shape, a dtype, ``dt``)
+#: graphs traced for one update before a warning that something changes every step (a shape, a dtype, ``dt``)
 MAX_GRAPHS = 8
 
 #: inductor options: a C++ wrapper (no Python between kernels), one allocation for all temporaries
@@ -24,19 +25,17 @@ MAX_GRAPHS = 8
 INDUCTOR_OPTIONS = {"cpp_wrapper": True, "memory_planning": True, "size_asserts": False}
 
 
-def _all_finite(tensors) -> torch.Tensor:
-    return torch.stack([torch.isfinite(t).all() for t in tensors]).all()
+class _Bound(nn.Module):
+    """``fn`` as the forward of a module that holds ``module``, so that ``functional_call`` swaps the
+    parameters and buffers ``fn`` reads."""
 
-
-class _Steps(nn.Module):
-    """The agent's pure update as a module call, so that ``functional_call`` can swap its state."""
-
-    def __init__(self, agent: nn.Module):
+    def __init__(self, fn: Callable, module: nn.Module):
         super().__init__()
-        self.agent = agent
+        self.fn = fn
+        self.module = module
 
-    def forward(self, beliefs, inputs, action):
-        return self.agent._functional_steps(beliefs, inputs, action)
+    def forward(self, *args):
+        return self.fn(*args)
 
 
 @dataclass
@@ -53,59 +52,52 @@ class _Graph:
 
 
 class CompiledUpdate:
-    """:meth:`Agent.update <pcaif.core.agent.Agent.update>` as one compiled function of flat tensors.
+    """A pure update ``fn(beliefs, inputs, action, static) -> Update`` as one compiled function of flat tensors.
 
-    The first call with a given structure traces the agent's ``torch.func`` update (every substep
-    unrolled) with ``make_fx`` into one graph of tensor operations, forward and gradient together, whose
-    inputs are the beliefs, the inputs, the action and the parameters and buffers it reads; inductor
-    compiles that graph to C++ (:data:`INDUCTOR_OPTIONS`). Later calls flatten their arguments, look the
-    graph up by their structure, shapes, dtypes and devices, and call it: no Python runs between the
-    kernels and no guards are evaluated, so a call costs tens of microseconds at batch 1.
+    ``fn`` is the function both paths run (:class:`~pcaif.core.update.UpdateFunction`); ``module`` holds
+    every parameter and buffer it reads (the agent). The first call with a given structure traces ``fn``
+    (every substep unrolled, its autograd call included) with ``make_fx`` into one graph of tensor
+    operations, forward and gradient together, whose inputs are the beliefs, the inputs, the action and
+    the parameters and buffers of ``module`` it reads (swapped in by ``torch.func.functional_call``);
+    inductor compiles that graph to C++ (:data:`INDUCTOR_OPTIONS`). Later calls flatten their arguments,
+    look the graph up by their structure, shapes, dtypes, devices and ``static``, and call it: no Python
+    runs between the kernels and no guards are evaluated, so a call costs tens of microseconds at batch 1.
 
-    What a trace fixes, like ``jax.jit``: the agent's structure and the Python numbers its energy reads
-    (gains, speeds, the attractors' settings). Tensors stay live: new beliefs, inputs, parameters (an
-    optimiser's step, ``load_state_dict``) and buffers are read at every call. A change of ``dt``,
-    ``dt_action``, ``substeps``, of a shape (a new batch size, a new path), dtype or device traces again;
-    after any other change of a Python setting, call ``agent.compile_update()`` again.
+    What a trace fixes, like ``jax.jit``: the structure and the Python numbers ``fn`` reads (gains,
+    speeds, the attractors' settings). ``static`` (hashable: the agent passes its
+    :class:`~pcaif.core.update.StepSizes`) is given to ``fn`` and is part of the lookup, so a new value
+    traces again, as does a new shape (a batch size, a path), dtype or device. Tensors stay live: new
+    beliefs, inputs, parameters (an optimiser's step, ``load_state_dict``) and buffers are read at every
+    call. After any other change of a Python setting, build a new ``CompiledUpdate``.
 
-    No Python reads a value inside the graph: whether the inputs and the new beliefs are finite is one
-    more output of it (:meth:`checked`), from which :meth:`Agent.step` raises the eager path's errors.
+    No Python reads a value inside the graph: whether the arguments and the new beliefs and action are
+    finite (:func:`~pcaif.core.update.finite_flags`) is one more output of it (:meth:`checked`).
+
+    Args:
+        fn: ``fn(beliefs, inputs, action, static) -> Update``, pure: it changes none of its arguments.
+        module: the module whose parameters and buffers ``fn`` reads.
+        options: inductor options, over :data:`INDUCTOR_OPTIONS`.
+        inductor: ``False`` runs the traced graph op by op, uncompiled (debugging, tests of the trace).
     """
 
-    def __init__(self, agent: nn.Module, options: dict | None = None, inductor: bool = True):
-        self.agent = agent  # a plain attribute: the agent holds this object, not the other way round
+    def __init__(self, fn: Callable, module: nn.Module, options: dict | None = None, inductor: bool = True):
+        self.bound = _Bound(fn, module)  # not a submodule of ``module``: the agent holds this object, not the reverse
         self.options = {**INDUCTOR_OPTIONS, **(options or {})}
         self.inductor = inductor
         self.graphs: dict[tuple, _Graph] = {}
         self._warned = False
-        from .agent import Update  # the agent module imports this one
 
-        self._update_type = Update
+    def __call__(self, beliefs, inputs, action, static) -> Update:
+        """``fn(beliefs, inputs, action, static)``."""
+        return self.checked(beliefs, inputs, action, static)[0]
 
-    def __call__(self, beliefs, inputs, action):
-        """The :class:`~pcaif.core.agent.Update` of ``(beliefs, inputs, action)``."""
-        return self.checked(beliefs, inputs, action)[0]
-
-    def checked(self, beliefs, inputs, action) -> tuple:
-        """``(update, inputs_finite, finite)``: the update, whether every belief, input and the action were
-        finite, and whether the new beliefs and action are (computed in the graph, one read)."""
-        flat, structure = flatten_beliefs(beliefs)
+    def checked(self, beliefs, inputs, action, static) -> tuple[Update, bool, bool]:
+        """``(update, given_finite, new_finite)``: ``fn(beliefs, inputs, action, static)``, and the two
+        :func:`~pcaif.core.update.finite_flags` (computed in the graph, one read)."""
+        flat, structure = flat_arguments(beliefs, inputs, action)
         input_keys = tuple([(unit, tuple(values)) for unit, values in inputs.items()])
-        for values in inputs.values():
-            flat.extend(values.values())
-        if action is not None:
-            flat.append(action)
         flat = [t.contiguous() for t in flat]  # the graph was compiled for contiguous inputs
-        agent = self.agent
-        key = (
-            structure,
-            input_keys,
-            action is not None,
-            tuple([(t.shape, t.dtype, t.get_device()) for t in flat]),
-            agent.substeps,
-            agent.dt,
-            agent.dt_action,
-        )
+        key = (structure, input_keys, action is not None, tuple([(t.shape, t.dtype, t.get_device()) for t in flat]), static)
         graph = self.graphs.get(key)
         if graph is not None:
             state = [d[n] for d, n in graph.state]
@@ -115,7 +107,7 @@ class CompiledUpdate:
                 else:
                     graph.state_seen = state
         if graph is None:
-            graph = self._trace(inputs, action, structure, input_keys, flat)
+            graph = self._trace(action, structure, input_keys, flat, static)
             self.graphs[key] = graph
             state = [d[n] for d, n in graph.state]
         out = graph.fn(*[flat[i] for i in graph.call_index], *state)
@@ -124,20 +116,20 @@ class CompiledUpdate:
         new_action = next(it) if graph.has_action else None
         free_energy, flags = next(it), next(it)
         terms = dict(zip(graph.terms, it, strict=True))
-        inputs_finite, finite = flags.tolist()
-        return self._update_type(new_beliefs, new_action, free_energy, terms), inputs_finite, finite
+        given_finite, new_finite = flags.tolist()
+        return Update(new_beliefs, new_action, free_energy, terms), given_finite, new_finite
 
-    def _trace(self, inputs, action, structure, input_keys, flat) -> _Graph:
+    def _trace(self, action, structure, input_keys, flat, static) -> _Graph:
         if len(self.graphs) >= MAX_GRAPHS and not self._warned:
             self._warned = True
             warnings.warn(
-                f"compiled update: {len(self.graphs) + 1} graphs traced for this agent; something changes at "
+                f"compiled update: {len(self.graphs) + 1} graphs traced for this update; something changes at "
                 "every call (a shape, dtype, device, dt or substeps), and each change costs a compilation",
                 stacklevel=4,
             )
-        steps = _Steps(self.agent)
-        named = dict(steps.named_parameters())
-        named.update(steps.named_buffers())
+        bound = self.bound
+        named = dict(bound.named_parameters())
+        named.update(bound.named_buffers())
         names = list(named)
         n_call, terms, has_action = len(flat), [], []
 
@@ -147,15 +139,16 @@ class CompiledUpdate:
             bel = unflatten_beliefs(it, structure)
             inp = {unit: {k: next(it) for k in keys} for unit, keys in input_keys}
             act = next(it) if action is not None else None
-            out = torch.func.functional_call(steps, state, (bel, inp, act))
+            out = torch.func.functional_call(bound, state, (bel, inp, act, static))
             terms[:] = list(out.terms)
             has_action[:] = [out.action is not None]
             outs = flatten_beliefs(out.beliefs)[0] + ([] if out.action is None else [out.action])
-            flags = torch.stack([_all_finite(call), _all_finite(outs)])
-            return (*outs, out.free_energy, flags, *out.terms.values())
+            return (*outs, out.free_energy, finite_flags(call, outs), *out.terms.values())
 
-        examples = [t.detach() for t in flat] + [t.detach() for t in named.values()]
-        with torch.no_grad():
+        # ``fn`` records its own gradient (``torch.autograd.grad``) while it is traced, also when called
+        # under ``torch.inference_mode()`` (the examples are cloned out of it); the graph runs without autograd
+        with torch.inference_mode(False), torch.no_grad():
+            examples = [t.detach() if not t.is_inference() else t.clone() for t in [*flat, *named.values()]]
             gm = make_fx(update, tracing_mode="fake")(*examples)
         # keep only the inputs the graph reads: most buffers (stored beliefs, sensor histories) are not
         placeholders = [node for node in gm.graph.nodes if node.op == "placeholder"]
@@ -165,7 +158,7 @@ class CompiledUpdate:
                 gm.graph.erase_node(node)
         gm.recompile()
         call_index = [i for i in used if i < n_call]
-        modules = dict(steps.named_modules())
+        modules = dict(bound.named_modules())
         state = []
         for i in used[len(call_index) :]:
             owner, _, attr = names[i - n_call].rpartition(".")

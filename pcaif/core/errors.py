@@ -6,21 +6,28 @@ from collections.abc import Sequence
 
 import torch
 
-__all__ = ["DivergenceError", "check_tensor"]
+__all__ = ["DivergenceError", "check_shape", "check_tensor"]
 
 
 class DivergenceError(RuntimeError):
     """A belief update produced NaN or Inf; the agent's state was left as it was before the step."""
 
 
-def check_tensor(name: str, value: torch.Tensor, shape: Sequence[int | None] | None = None, finite: bool = True) -> None:
-    """Raise ``ValueError`` unless ``value`` is a (finite) tensor of ``shape`` (``None`` = any size)."""
+def check_tensor(name: str, value: torch.Tensor, shape: Sequence[int | None] | None = None) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite tensor of ``shape`` (``None`` = any shape; a
+    ``None`` entry = any size)."""
+    check_shape(name, value, shape)
+    if not torch.isfinite(value).all():
+        raise ValueError(f"{name}: contains NaN or Inf")
+
+
+def check_shape(name: str, value: torch.Tensor, shape: Sequence[int | None] | None = None) -> None:
+    """Raise ``ValueError`` unless ``value`` is a tensor of ``shape`` (``None`` = any shape; a ``None``
+    entry = any size). Its values are not read."""
     if not isinstance(value, torch.Tensor):
         raise ValueError(f"{name}: expected a tensor, got {type(value).__name__}")
     if shape is not None:
         _check_shape(name, value, shape)
-    if finite and not torch.isfinite(value).all():
-        raise ValueError(f"{name}: contains NaN or Inf")
 
 
 def _check_shape(name: str, value: torch.Tensor, shape: Sequence[int | None]) -> None:

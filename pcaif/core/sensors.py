@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from .buffers import ResizableBuffers
-from .errors import check_tensor
+from .errors import check_shape
 
 __all__ = ["Sensor", "SensorMap"]
 
@@ -54,14 +54,17 @@ class Sensor(ResizableBuffers):
         self.register_buffer("history", None)  # (B, orders, *O), newest sample first
         self.register_buffer("count", torch.zeros((), dtype=torch.long))
 
-    def read(self, obs: Mapping[str, torch.Tensor], finite: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def read(self, obs: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Return the observation ``(B, Ko, *O)`` and the new history (committed by :meth:`commit`).
 
-        ``finite=False`` skips the NaN/Inf check of the plant's values (the compiled update checks them)."""
+        Raises:
+            ValueError: a source is missing, is not a tensor, or the sources' shapes differ. NaN/Inf
+                are not looked for here: :meth:`Agent.step <pcaif.Agent.step>` checks what it was given once.
+        """
         for key in self.sources:
             if key not in obs:
                 raise ValueError(f"sensor '{self.unit}/{self.modality}': observation '{key}' missing (got {sorted(obs)})")
-            check_tensor(f"observation '{key}'", obs[key], finite=finite)
+            check_shape(f"observation '{key}'", obs[key])
         if len(self.sources) > 1 or self.stack:
             shapes = {k: tuple(obs[k].shape) for k in self.sources}
             if len(set(shapes.values())) > 1:
@@ -102,11 +105,17 @@ class SensorMap(nn.Module):
         super().__init__()
         self.sensors = nn.ModuleList(sensors)
 
-    def read(self, obs: Mapping[str, torch.Tensor], finite: bool = True):
+    @property
+    def sources(self) -> list[str]:
+        """The observation keys the sensors read, in reading order (a key read twice appears twice)."""
+        return [key for sensor in self.sensors for key in sensor.sources]
+
+    def read(self, obs: Mapping[str, torch.Tensor]):
+        """``({unit: {modality: (B, Ko, *O)}}, pending histories)``; the histories are stored by :meth:`commit`."""
         inputs: dict[str, dict[str, torch.Tensor]] = {}
         pending = []
         for sensor in self.sensors:
-            value, history = sensor.read(obs, finite)
+            value, history = sensor.read(obs)
             inputs.setdefault(sensor.unit, {})[sensor.modality] = value
             pending.append((sensor, history))
         return inputs, pending

@@ -9,7 +9,7 @@ from torch import nn
 from torch.func import jvp
 
 from .buffers import ResizableBuffers
-from .errors import check_tensor
+from .errors import check_shape
 from .generalized import shift, shift_by
 from .precision import Precision, as_float_tensor
 
@@ -21,6 +21,7 @@ __all__ = [
     "Beliefs",
     "flatten_beliefs",
     "generalized_prediction",
+    "input_label",
     "unflatten_beliefs",
 ]
 
@@ -43,6 +44,11 @@ def flatten_beliefs(beliefs: Beliefs) -> tuple[list[torch.Tensor], tuple[tuple[s
 def unflatten_beliefs(tensors: Iterator[torch.Tensor], structure: tuple[tuple[str, bool], ...]) -> Beliefs:
     """The beliefs of :func:`flatten_beliefs`, taking their tensors from the iterator ``tensors``."""
     return {name: (next(tensors), next(tensors) if has_v else None) for name, has_v in structure}
+
+
+def input_label(unit: str, key: str) -> str:
+    """How errors name the input ``key`` of ``unit``."""
+    return f"unit '{unit}', input '{key}'"
 
 
 #: ``g(x, v)`` or ``f(x, v)``: ``x`` is the 0th order ``(B, *S)``, ``v`` the whole cause path or None.
@@ -339,13 +345,15 @@ class Unit(ResizableBuffers):
             )
         return obs - pred
 
-    def check_inputs(self, inputs: Mapping[str, torch.Tensor], finite: bool = True) -> None:
-        """Raise ``ValueError`` naming the field if an input has the wrong batch size (or is not finite)."""
+    def check_inputs(self, inputs: Mapping[str, torch.Tensor]) -> None:
+        """Raise ``ValueError`` naming the field if an input is not a tensor ``(B, …)`` of the unit's batch size.
+
+        NaN/Inf are not looked for here: :meth:`Agent.step <pcaif.Agent.step>` checks what it was given once.
+        """
         batch = self.batch_size
         for key, value in inputs.items():
-            fits = isinstance(value, torch.Tensor) and value.dim() > 0 and value.shape[0] == batch
-            if fits and not (finite and not torch.isfinite(value).all()):
+            if isinstance(value, torch.Tensor) and value.dim() > 0 and value.shape[0] == batch:
                 continue  # the common case, without building the messages
-            name = f"unit '{self.name}', input '{key}'"
-            check_tensor(name, value, None, finite=False)
-            check_tensor(name, value, (batch,) + (None,) * (value.dim() - 1), finite=finite)
+            name = input_label(self.name, key)
+            check_shape(name, value)
+            check_shape(name, value, (batch,) + (None,) * (value.dim() - 1))

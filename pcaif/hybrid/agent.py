@@ -8,8 +8,9 @@ from collections.abc import Callable, Mapping, Sequence
 import torch
 from torch import nn
 
-from ..core.agent import Agent, Inputs, StepOutput
-from ..core.unit import Beliefs, Unit
+from ..core.agent import Agent, StepOutput
+from ..core.unit import Unit
+from ..core.update import Inputs, Update
 from .cause import CategoricalCause
 from .reduction import combine_evidence
 from .unit import HybridUnit
@@ -118,13 +119,13 @@ class HybridAgent(Agent):
             unit.mu_v = self.causes[h.cause].probs.to(unit.mu_x).unsqueeze(1).clone()  # (B, 1, M)
 
     # ------------------------------------------------------------------ step
-    def _check_finite(self, beliefs: Beliefs, action: torch.Tensor | None, finite: bool | None = None) -> None:
-        # called by Agent.step on the new beliefs before any state changes: the evidence is computed
-        # (and checked) here too, so a non-finite log-evidence also leaves the agent unchanged
-        super()._check_finite(beliefs, action, finite)
+    def _check_update(self, update: Update) -> None:
+        """Each hybrid unit's log-evidence ``L_m`` (``eq:log_ev``, ``(B, M)``) at the new beliefs, checked
+        before :meth:`Agent.step` stores anything: a non-finite one also leaves the agent unchanged."""
+        super()._check_update(update)
         self._pending = {}
         for name, h in self.hybrids.items():
-            evidence = h.log_evidence(self.units[name], beliefs[name][0], self.causes[h.cause].probs)
+            evidence = h.log_evidence(self.units[name], update.beliefs[name][0], self.causes[h.cause].probs)
             h.check_evidence(evidence, int(self.t))
             self._pending[name] = evidence
 

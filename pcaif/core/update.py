@@ -1,0 +1,164 @@
+"""The agent's update as one pure function of ``(beliefs, inputs, action)``, used by the eager and the compiled path."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import NamedTuple
+
+import torch
+
+from .action import ActionMap
+from .generalized import shift
+from .unit import Beliefs, flatten_beliefs
+
+__all__ = ["Energy", "Inputs", "StepSizes", "Update", "UpdateFunction", "finite_flags", "flat_arguments", "leaves"]
+
+#: ``{unit name: {modality or 'eta_x'/'eta_v': tensor}}``
+Inputs = Mapping[str, Mapping[str, torch.Tensor]]
+
+#: ``energy(inputs, beliefs) -> (F (B,), {"unit/term": (B,)})``: the summed free energy and its terms
+Energy = Callable[[Inputs, Beliefs], tuple[torch.Tensor, dict[str, torch.Tensor]]]
+
+
+class Update(NamedTuple):
+    """One plant step's update; the agent it came from is not changed."""
+
+    beliefs: Beliefs  #: ``{unit: (μ̃ₓ (B, K, *S), μ̃ᵥ (B, Kv, *C) or None)}`` after the update
+    action: torch.Tensor | None  #: ``(B, A)`` after the update; ``None`` without an action map
+    free_energy: torch.Tensor  #: ``(B,)`` at the last substep, before its update
+    terms: dict[str, torch.Tensor]  #: ``{"unit/term": (B,)}`` at the last substep, before its update
+
+
+class StepSizes(NamedTuple):
+    """The Python numbers that fix the integration of one plant step (a compiled update is traced per value)."""
+
+    dt: float  #: ``Δt``, the time between plant steps
+    dt_action: float  #: ``Δt_a``, the action's step over one plant step
+    substeps: int  #: Euler steps per plant step, each of ``dt / substeps`` and ``dt_action / substeps``
+
+
+def leaves(beliefs: Beliefs) -> Beliefs:
+    """Detached copies of the beliefs that require grad: the leaves of one substep's graph."""
+    return {n: (x.detach().requires_grad_(), None if v is None else v.detach().requires_grad_()) for n, (x, v) in beliefs.items()}
+
+
+def flat_arguments(
+    beliefs: Beliefs, inputs: Inputs, action: torch.Tensor | None
+) -> tuple[list[torch.Tensor], tuple[tuple[str, bool], ...]]:
+    """The tensors of an update's arguments in one order, and the beliefs' structure.
+
+    Returns:
+        ``(tensors, structure)``: the beliefs (as :func:`~pcaif.core.unit.flatten_beliefs`), every input
+        (unit by unit, key by key) and the action when there is one; ``structure`` as ``flatten_beliefs``.
+    """
+    flat, structure = flatten_beliefs(beliefs)
+    for values in inputs.values():
+        flat.extend(values.values())
+    if action is not None:
+        flat.append(action)
+    return flat, structure
+
+
+def finite_flags(given: Sequence[torch.Tensor], new: Sequence[torch.Tensor]) -> torch.Tensor:
+    """``(2,)`` bool: whether every tensor of ``given`` (an update's arguments) is finite, and whether
+    every tensor of ``new`` (the new beliefs and action) is.
+
+    The one finiteness check of a step: the compiled graph returns it as an output, the eager step
+    computes it after the update; either way it is read once, and :meth:`~pcaif.Agent.step` raises from it.
+    """
+    return torch.stack([_all_finite(given), _all_finite(new)])
+
+
+def _all_finite(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
+    return torch.stack([torch.isfinite(t).all() for t in tensors]).all()
+
+
+class UpdateFunction:
+    r"""One plant step of gradient descent on the free energy, a pure function of ``(beliefs, inputs, action)``.
+
+    Each of the ``substeps`` Euler steps, on the same ``inputs``, takes one ``torch.autograd.grad`` of
+    ``Σ_b F_b`` with respect to every belief and the proprioceptive observation ``õ_p``, and updates
+    (with ``δ = dt / substeps``, ``δ_a = dt_action / substeps``)
+
+    * states (``eq:hidden_update``): ``μ̃ₓ ← μ̃ₓ + δ (D μ̃ₓ − ∂F/∂μ̃ₓ)``;
+    * causes (``eq:v_update``): ``μ̃ᵥ ← μ̃ᵥ + δ (D μ̃ᵥ − r ∂F/∂μ̃ᵥ)``, ``r`` the unit's ``cause_rate``;
+    * action (``eq:motor``): ``a ← a − δ_a (∂õ_p/∂a)ᵀ ∂F/∂õ_p`` through the :class:`~pcaif.ActionMap`.
+
+    Nothing it is given is changed; the results are detached. The eager path calls it directly, the
+    compiled path traces it with ``make_fx`` (the autograd call becomes part of the graph).
+
+    Args:
+        energy: ``energy(inputs, beliefs) -> (F (B,), terms)``, differentiable in the beliefs and inputs.
+        cause_rates: ``{unit: r}`` for every unit with causes (a missing unit has ``r = 1``).
+        action_map: the reflex arc; ``None`` for a purely perceptual agent (no action is returned).
+    """
+
+    def __init__(self, energy: Energy, cause_rates: Mapping[str, float], action_map: ActionMap | None = None):
+        self.energy = energy
+        self.cause_rates = dict(cause_rates)
+        self.action_map = action_map
+
+    def __call__(self, beliefs: Beliefs, inputs: Inputs, action: torch.Tensor | None, sizes: StepSizes) -> Update:
+        """The :class:`Update` of one plant step.
+
+        Args:
+            beliefs: ``{unit: (μ̃ₓ (B, K, *S), μ̃ᵥ (B, Kv, *C) or None)}``.
+            inputs: ``{unit: {modality: o (B, Ko, *O)}}`` (and ``eta_x``/``eta_v`` priors), fixed over the substeps.
+            action: ``(B, A)``, or ``None`` without an action map.
+            sizes: ``dt``, ``dt_action`` and ``substeps``.
+
+        Returns:
+            the new beliefs and action, and ``F`` and its terms at the last substep, before its update.
+
+        Raises:
+            ValueError: ``substeps < 1``, the action map's observation is missing from ``inputs``, or
+                what the energy raises (a missing or misshapen input).
+        """
+        if sizes.substeps < 1:
+            raise ValueError(f"update: substeps must be >= 1, got {sizes.substeps}")
+        dt, dt_action = sizes.dt / sizes.substeps, sizes.dt_action / sizes.substeps
+        for _ in range(sizes.substeps):
+            out = self._substep(beliefs, inputs, action, dt, dt_action)
+            beliefs, action = out.beliefs, action if out.action is None else out.action
+        return out
+
+    def _substep(self, beliefs: Beliefs, inputs: Inputs, action, dt: float, dt_action: float) -> Update:
+        wrt_beliefs = leaves(beliefs)
+        obs_p = self._proprio_obs(inputs)
+        obs_p = None if obs_p is None else obs_p.detach().requires_grad_()
+        with torch.enable_grad():
+            free_energy, terms = self.energy(self._with_proprio_obs(inputs, obs_p), wrt_beliefs)
+            wrt = [t for pair in wrt_beliefs.values() for t in pair if t is not None]
+            wrt += [obs_p] if obs_p is not None else []
+            grads = list(torch.autograd.grad(free_energy.sum(), wrt, allow_unused=True))
+        new_beliefs = {}
+        for name, (mu_x, mu_v) in wrt_beliefs.items():
+            new_x = _descend(mu_x, grads.pop(0), dt)
+            new_v = None if mu_v is None else _descend(mu_v, grads.pop(0), dt, self.cause_rates.get(name, 1.0))
+            new_beliefs[name] = (new_x, new_v)
+        new_action = None
+        if obs_p is not None:
+            grad_o = grads.pop(0)
+            grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
+            new_action = action - dt_action * self.action_map.vjp(action, grad_o)
+        return Update(new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()})
+
+    def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:
+        am = self.action_map
+        if am is None:
+            return None
+        if am.modality not in inputs.get(am.unit, {}):
+            raise ValueError(f"agent: the action map needs the observation '{am.unit}/{am.modality}', which the step did not get")
+        return inputs[am.unit][am.modality]
+
+    def _with_proprio_obs(self, inputs: Inputs, obs_p: torch.Tensor | None) -> dict:
+        inputs = {n: dict(d) for n, d in inputs.items()}
+        if obs_p is not None:
+            inputs[self.action_map.unit][self.action_map.modality] = obs_p
+        return inputs
+
+
+def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float = 1.0) -> torch.Tensor:
+    """``μ̃ + dt (D μ̃ − rate ∂F/∂μ̃)``, detached (``grad=None``: ``F`` does not depend on ``μ̃``)."""
+    grad = torch.zeros_like(mu) if grad is None else grad
+    return (mu + dt * (shift(mu) - rate * grad)).detach()
