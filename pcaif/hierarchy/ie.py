@@ -16,6 +16,10 @@ frame whose entries depend on the angle through ``cos θ`` and ``sin θ``. The r
 special case the weights start from; learned weights can also absorb what a length cannot, such as a
 joint's angular offset (``R(θ + δ)`` is linear in ``cos θ``, ``sin θ``) or a bent link. The extrinsic unit's prior *is* this prediction, so ``ε_o⁽ⁱ⁾ = ε_η⁽ⁱ⁺¹⁾``
 (the observation of a level is the prior of the level below, ``fig:hierarchies_new``).
+
+:class:`IELink` is that prior, ``eq:kin_lkh`` computed from both units' beliefs (and, at a second order,
+the motion of the frames it implies), and :func:`ie_units` builds a body's pair of units linked by it:
+the intrinsic unit of the angles and the extrinsic unit of the frames.
 """
 
 from __future__ import annotations
@@ -25,10 +29,13 @@ from collections.abc import Sequence
 
 import torch
 from torch import nn
+from torch.func import jvp
 
+from ..core.precision import Precision
+from ..core.unit import Prior, Unit
 from ..kinematics.tree import BodySpec
 
-__all__ = ["PlanarIE", "EXTRINSIC_DIM", "angle_features", "rototranslation_weights"]
+__all__ = ["PlanarIE", "EXTRINSIC_DIM", "IELink", "ie_units", "angle_features", "rototranslation_weights"]
 
 EXTRINSIC_DIM = 4  #: [p_x, p_y, cos φ, sin φ]
 
@@ -143,3 +150,61 @@ def rototranslation_weights(lengths: torch.Tensor) -> torch.Tensor:
         w[:, k, 2:, 2:] = rot
         w[:, k, :2, 2:] = lengths[:, None, None] * rot  # … and the position moves by l times the new orientation
     return w
+
+
+class IELink(nn.Module):
+    """The extrinsic unit's prior: ``ηₓ,e = T(μ_i)ᵀ μ_e[parents]``, computed from both units' beliefs.
+
+    With ``orders = 2`` the link also predicts the motion of the frames from the motion of the angles
+    and of the parents (the directional derivative along ``(μ_i', μ_e')``, by ``torch.func.jvp``), so
+    that an extrinsic velocity (a first-order attractor) reaches the intrinsic velocity directly.
+    ``orders = 1`` is ``eq:kin_lkh`` as written.
+    """
+
+    def __init__(self, ie: PlanarIE, intrinsic: str, extrinsic: str, orders: int = 1):
+        super().__init__()
+        if orders not in (1, 2):
+            raise ValueError(f"IE link: orders must be 1 or 2, got {orders}")
+        self.ie, self.intrinsic, self.extrinsic, self.orders = ie, intrinsic, extrinsic, orders
+
+    def forward(self, beliefs) -> torch.Tensor:
+        mu_i, mu_e = beliefs[self.intrinsic][0], beliefs[self.extrinsic][0]
+        if self.orders == 1:
+            return self.ie(mu_i[:, 0], mu_e[:, 0])
+        pred, motion = jvp(self.ie, (mu_i[:, 0], mu_e[:, 0]), (mu_i[:, 1], mu_e[:, 1]))
+        return torch.stack([pred, motion], dim=1)  # (B, 2, E, L, 4)
+
+
+def ie_units(
+    ie: PlanarIE,
+    init_angles: torch.Tensor,
+    pi_extrinsic: Precision,
+    *,
+    names: tuple[str, str] = ("intrinsic", "extrinsic"),
+    link_orders: int = 1,
+    intrinsic: dict | None = None,
+    extrinsic: dict | None = None,
+    batch_size: int = 1,
+) -> tuple[Unit, Unit]:
+    """The intrinsic unit (angles ``(E, L)``) and the extrinsic unit (frames ``(E, L, 4)``) of a body.
+
+    Args:
+        ie: the transformations.
+        init_angles: ``(E, L)`` initial angles (radians) of every entity; the extrinsic beliefs start at
+            the consistent frames.
+        pi_extrinsic: ``Π_e`` of ``ε_e = μ_e − T(μ_i)ᵀ μ_e[parents]``.
+        link_orders: 1 links the positions only (``eq:kin_lkh``), 2 also their velocities (:class:`IELink`).
+
+        intrinsic, extrinsic: further :class:`~pcaif.Unit` arguments (likelihoods, dynamics, causes…).
+    """
+    entities, links = init_angles.shape
+    unit_i = Unit(names[0], (entities, links), init_state=init_angles, batch_size=batch_size, **(intrinsic or {}))
+    unit_e = Unit(
+        names[1],
+        (entities, links, EXTRINSIC_DIM),
+        init_state=ie.chain_from_angles(init_angles).detach(),
+        prior_x=Prior(pi_extrinsic, mean=IELink(ie, *names, orders=link_orders)),
+        batch_size=batch_size,
+        **(extrinsic or {}),
+    )
+    return unit_i, unit_e

@@ -35,6 +35,7 @@ import torch
 from torch import nn
 
 from ..kinematics.planar import closest_points_on_segments
+from .constraints import link_obstacle_distances
 from .ie import PlanarIE
 
 __all__ = ["PosturePlan", "PosturePlanner", "PosturePath"]
@@ -181,10 +182,7 @@ class PosturePlanner:
         """``(N, P, L, O)``: distance from each link of ``postures (N, P, L)`` (the segment from its parent's
         end, or the base, to its end) to the edge of each obstacle ``(N, O, 2)``; negative inside it."""
         frames = self.ie.chain_from_angles(postures)  # (N, P, L, 4)
-        starts, frames = self.ie.parent_frames(frames)[..., :2], frames[..., :2]
-        o = obstacles[:, None, None]  # (N, 1, 1, O, 2)
-        _, closest = closest_points_on_segments(starts.unsqueeze(-2), frames.unsqueeze(-2), o)
-        dist = (closest - o).square().sum(-1).clamp_min(1e-12).sqrt()  # a norm with a gradient at 0
+        dist = link_obstacle_distances(self.ie, frames, obstacles[:, None, None])  # (N, P, L, O)
         return dist - self.radii.to(dist)
 
     def energy(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
