@@ -35,9 +35,9 @@ REFERENCE = {
 
 def measure(links: int, batch: int, steps: int, compiled: bool, substeps: int) -> tuple[float, float, float, float, int]:
     """``(ms per cycle, ms per agent step, ms per agent update, compile s, substeps)``."""
-    stable = {"pi_extrinsic": 0.75} if substeps == 1 else {}  # the tasks' stiffer Π_e need their substeps
-    cfg = resolve_config(TASKS[links], {"batch_size": batch, "obstacles": [], "substeps": substeps, **stable})
-    assert len(cfg.body()) == links
+    stable = {"ie.pi_extrinsic": 0.75} if substeps == 1 else {}  # the tasks' stiffer Π_e need their substeps
+    cfg = resolve_config(TASKS[links], {"batch_size": batch, "obstacles": [], "integrator.substeps": substeps, **stable})
+    assert len(cfg.body.spec()) == links
     agent, plant, _ = build_ie_arm(cfg)
     ms, compile_s = time_rollout(agent, plant, steps, compiled)
     return ms, time_step(agent, plant, steps), time_update(agent, plant, steps), compile_s, agent.substeps

@@ -1,6 +1,3 @@
 # fig:example_circular (bottom): the hand goes once around a circle of radius 80 (1 unit a step)
+presets: [stiff_ie, path_motion]
 steps: 500
-substeps: 4
-pi_extrinsic: 3.0
-pi_dynamics_free: 0.001     # weak 'no motion' priors on the links the path does not drive
-pi_dynamics_orientation: 0.002

@@ -1,3 +1,2 @@
 # T-maze (sec:dyn_plan): 20 trials of three observations, two-step policies, a fair context
 steps: 60
-horizon: 2

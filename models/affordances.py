@@ -27,12 +27,13 @@ from pcaif import (
     SensorMap,
     Unit,
     planar_forward_kinematics,
-    register_task,
 )
+from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
+from pcaif.plotting import save_figure, subplots
 from pcaif.rollout import section
 
-from ._common import ArmTask, ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from ._common import ArmTask, ArmTaskConfig
 
 OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states
 
@@ -88,7 +89,6 @@ class AffordancesConfig(ArmTaskConfig):
     noise_visual: std of the position noise (units).
     """
 
-    steps: int = 300
     lengths: list[float] = dataclasses.field(default_factory=lambda: [300.0, 200.0, 100.0])
     arm_init_deg: list[float] = dataclasses.field(default_factory=lambda: [30.0, 30.0, 30.0])
     limits_deg: list[list[float]] = dataclasses.field(default_factory=lambda: [[-180.0, 180.0], [-160.0, 160.0], [-160.0, 160.0]])
@@ -110,8 +110,8 @@ class AffordancesConfig(ArmTaskConfig):
     cause_rate: float = 0.3
     noise_visual: float = 0.0
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_length(2, "ball_start", "ball_velocity", "square_start", "square_velocity")
         joints = len(self.lengths)
         if len(self.arm_init_deg) != joints or len(self.limits_deg) != joints:
@@ -121,7 +121,6 @@ class AffordancesConfig(ArmTaskConfig):
         )
 
 
-@register_task
 class AffordancesTask(ArmTask):
     name = "affordances"
     summary = "3-DoF arm: touch a moving ball, then track a moving square (fig:example_modulation)"
@@ -137,7 +136,7 @@ class AffordancesTask(ArmTask):
             Sensor("touch_ball", "touch", "touch"),
         ]
         agent = Agent(
-            [arm, touch_unit(cfg)], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.dt_action
+            [arm, touch_unit(cfg)], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.proprio.dt_action
         )
         return agent, scene_plant(cfg)
 
@@ -210,7 +209,7 @@ def cause_prior_from_touch(cfg: AffordancesConfig):
 def arm_unit(cfg: AffordancesConfig, scale: float):
     """The factorised arm unit (self, ball, square) with its proprioceptive pathway."""
     joints, entities = len(cfg.lengths), 1 + len(OBJECTS)
-    proprio, proprio_sensor, action_map = proprio_pathway(cfg, "arm", joints)
+    proprio, proprio_sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "arm", joints)
     # one visual modality with an entity axis: the hand (entity 0) and the objects
     vision = Likelihood(HandPositions(torch.tensor(cfg.lengths), scale), Precision(cfg.pi_visual, name="arm/vision"))
     arm = Unit(
@@ -250,7 +249,7 @@ def scene_plant(cfg: AffordancesConfig) -> ArmWorld:
         ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=size),
         ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=size),
     ]
-    noise = proprio_noise(cfg)
+    noise = proprio_noise(cfg.proprio)
     if cfg.noise_visual > 0:
         noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
     return ArmWorld(

@@ -2,16 +2,12 @@
 
 The body is a branching tree (the palm has two children), so the hierarchy of ``pcaif.hierarchy`` runs
 every link in one batched op; the attractor acts on the index fingertip's extrinsic frame only, and the
-prediction errors it causes travel down the tree to every angle. See ``models/_ie.py``.
+prediction errors it causes travel down the tree to every angle. The scene and settings are in ``configs/deep_reach.yaml``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
-from pcaif import register_task
-
-from ._ie import IEArmConfig, ReachTargetsTask
+from ._ie import ReachTargetsTask
 
 
 def link(name: str, parent, length: float, init_deg: float, limits_deg: list[float]) -> dict:
@@ -31,19 +27,13 @@ DEEP_ARM = [
 ]
 
 
-@dataclasses.dataclass
-class DeepReachConfig(IEArmConfig):
-    steps: int = 800
-    length_unit: float = 80.0  # 70 is as good, 60 oscillates, the mean link length (52) diverges
-    links: list[dict] = dataclasses.field(default_factory=lambda: [dict(spec) for spec in DEEP_ARM])
-    targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [220.0, 120.0], "link": "index2"}])
-
-
-@register_task
 class DeepReachTask(ReachTargetsTask):
     name = "deep_reach"
     summary = "8-DoF IE tree (arm + two 2-link fingers): index fingertip to a ball (Sec. 3.2)"
-    config_cls = DeepReachConfig
+
+    @classmethod
+    def defaults(cls) -> dict:
+        return {"body": {"links": [dict(spec) for spec in DEEP_ARM]}}
 
 
-__all__ = ["DEEP_ARM", "DeepReachConfig", "DeepReachTask", "link"]
+__all__ = ["DEEP_ARM", "DeepReachTask", "link"]

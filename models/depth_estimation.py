@@ -40,13 +40,16 @@ import math
 import torch
 from torch import nn
 
-from pcaif import Agent, Likelihood, Precision, Sensor, SensorMap, Unit, register_task
+from pcaif import Agent, Likelihood, Precision, Sensor, SensorMap, Task, Unit
+from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
 from pcaif.core.errors import check_tensor
 from pcaif.hierarchy import PerspectiveProjection
+from pcaif.metrics import first_step_within
 from pcaif.plants.base import Observation, add_noise
+from pcaif.plotting import save_figure
 
-from ._common import ArmTaskConfig, Task, first_step_within, proprio_noise, proprio_pathway, save_figure
+from ._common import ArmTaskConfig
 
 COORDINATES = ("depth", "inverse_depth")
 MIN_INVERSE_DEPTH = 1e-3  #: ``1/depth`` is clamped here (model units): the model's farthest point
@@ -73,8 +76,6 @@ class DepthEstimationConfig(ArmTaskConfig):
     tolerance_rel: relative depth error of ``steps_to_converge``.
     """
 
-    steps: int = 400
-    batch_size: int = 8
     baseline: float = 80.0
     focal_length: float = 10.0
     init_deg: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
@@ -93,8 +94,8 @@ class DepthEstimationConfig(ArmTaskConfig):
     noise_image: float = 0.0
     tolerance_rel: float = 0.02
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_positive("baseline", "focal_length", "length_unit", "pi_image", "pi_dynamics", "fixation_gain")
         self.require_positive("cause_rate", "min_depth", "tolerance_rel")
         self.require_length(2, "init_deg", "belief_init", "depth_range")
@@ -250,7 +251,7 @@ def build_agent(cfg: DepthEstimationConfig) -> Agent:
     """The ``eyes`` unit (gaze angles; the target as the hidden cause), its sensors and reflex arc."""
     scale, coords = cfg.length_unit, cfg.target_coordinates
     model = PerspectiveProjection([e / scale for e in cfg.eye_positions()], 1.0, min_depth=cfg.min_depth / scale)
-    proprio, proprio_sensor, action_map = proprio_pathway(cfg, "eyes", model.num_eyes)
+    proprio, proprio_sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "eyes", model.num_eyes)
     image = Likelihood(TargetImages(model, coords), Precision(cfg.pi_image, name="eyes/image"))
     unit = Unit(
         "eyes",
@@ -266,10 +267,9 @@ def build_agent(cfg: DepthEstimationConfig) -> Agent:
         batch_size=cfg.batch_size,
     )
     sensors = SensorMap([proprio_sensor, Sensor("image", "eyes", "image", scale=1 / cfg.focal_length)])
-    return Agent([unit], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+    return Agent([unit], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.proprio.dt_action)
 
 
-@register_task
 class DepthEstimationTask(Task):
     name = "depth_estimation"
     summary = "two eyes fixate a target and infer its depth from their projections (fig:example_camera)"
@@ -281,7 +281,7 @@ class DepthEstimationTask(Task):
 
     def build(self):
         cfg = self.cfg
-        noise = proprio_noise(cfg)
+        noise = proprio_noise(cfg.proprio)
         if cfg.noise_image > 0:
             noise["image"] = cfg.noise_image
         self.projection = PerspectiveProjection(cfg.eye_positions(), cfg.focal_length)

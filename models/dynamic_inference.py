@@ -28,13 +28,15 @@ import math
 
 import torch
 
-from pcaif import ArmWorld, Intentions, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit, register_task
+from pcaif import ArmWorld, Intentions, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit
+from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit
 from pcaif.plants.base import Observation
+from pcaif.plotting import save_figure, subplots
 from pcaif.rollout import section
 
-from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from ._common import ArmTaskConfig
 from .affordances import HandPositions
 
 OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states; cause 0 and 1
@@ -109,7 +111,6 @@ class DynamicInferenceConfig(ArmTaskConfig):
     noise_visual: std of the position noise (units).
     """
 
-    steps: int = 600
     length: float = 200.0
     arm_init_deg: float = 90.0
     ball_start: list[float] = dataclasses.field(default_factory=lambda: [-30.0, 150.0])
@@ -122,13 +123,12 @@ class DynamicInferenceConfig(ArmTaskConfig):
     intention_gain: float = 0.5
     window: int = 30
     prior: list[float] = dataclasses.field(default_factory=lambda: [0.5, 0.5])
-    pi_proprio_vel: float = 2.0
     pi_visual: float = 2.0
     pi_dynamics: float = 2.0
     noise_visual: float = 0.0
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_positive("length", "drive_gain", "intention_gain", "window", "pi_visual", "pi_dynamics")
         if len(self.prior) != len(OBJECTS):
             raise ConfigError(f"prior needs {len(OBJECTS)} entries (ball, square), got {self.prior}")
@@ -136,7 +136,6 @@ class DynamicInferenceConfig(ArmTaskConfig):
             raise ConfigError(f"switch_steps must be >= 0, got {self.switch_steps}")
 
 
-@register_task
 class DynamicInferenceTask(Task):
     name = "dynamic_inference"
     summary = "1-DoF arm: infer which of two moving objects it follows, by model reduction (fig:example_inference)"
@@ -149,7 +148,7 @@ class DynamicInferenceTask(Task):
     def build(self):
         cfg = self.cfg
         entities = 1 + len(OBJECTS)
-        proprio, proprio_sensor, _ = proprio_pathway(cfg, "arm", 1)
+        proprio, proprio_sensor, _ = proprio_pathway(cfg.proprio, cfg.dt, "arm", 1)
         vision = Likelihood(HandPositions(torch.tensor([cfg.length]), cfg.length), Precision(cfg.pi_visual, name="arm/vision"))
         arm = Unit(
             "arm",
@@ -164,7 +163,7 @@ class DynamicInferenceTask(Task):
         )
         # Laplace precision of x': the dynamics error, plus the observed velocity of the self
         posterior = torch.full((entities, 1), cfg.pi_dynamics)
-        posterior[0] += cfg.pi_proprio_vel
+        posterior[0] += cfg.proprio.pi_vel
         hybrid = HybridUnit(arm, "target", posterior_precision=posterior)
         cause = CategoricalCause(
             "target", len(OBJECTS), window=cfg.window, prior=torch.tensor(cfg.prior), batch_size=cfg.batch_size
@@ -179,7 +178,7 @@ class DynamicInferenceTask(Task):
             ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=10.0),
             ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=10.0),
         ]
-        noise = proprio_noise(cfg)
+        noise = proprio_noise(cfg.proprio)
         if cfg.noise_visual > 0:
             noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
         world = ArmWorld(

@@ -5,16 +5,12 @@ The body is a tree rooted at the pelvis: a spine of three links carrying the nec
 five-link arms (clavicle, upper arm, forearm, hand, fingers), and two four-link legs. Three attractors
 act on the extrinsic frames of the two fingertips and of the head; every link is repelled from the
 moving ball (``Repulsion``), which comes in from the right under the right shoulder and bounces back
-at ``x = 10``: its edge would overlap the upright spine by 10, so the body has to lean away. See ``models/_ie.py``.
+at ``x = 10``: its edge would overlap the upright spine by 10, so the body has to lean away. The scene and settings are in ``configs/human_body.yaml``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
-from pcaif import register_task
-
-from ._ie import IEArmConfig, ReachTargetsTask
+from ._ie import ReachTargetsTask
 from .deep_reach import link
 
 
@@ -45,40 +41,13 @@ def human() -> list[dict]:
     return links
 
 
-@dataclasses.dataclass
-class HumanBodyConfig(IEArmConfig):
-    steps: int = 800
-    length_unit: float = 80.0
-    substeps: int = 4  # a stiffer IE link (pi_extrinsic 3), stable in four Euler steps a plant step
-    pi_extrinsic: float = 3.0
-    reach_tolerance: float = 15.0
-    repulsion_gain: float = 4.0  # min_clearance 8.4 (without repulsion: -3.9)
-    links: list[dict] = dataclasses.field(default_factory=human)
-    targets: list[dict] = dataclasses.field(
-        default_factory=lambda: [
-            {"name": "target_left", "start": [-130.0, 210.0], "link": "l_fingers"},
-            {"name": "target_right", "start": [140.0, 180.0], "link": "r_fingers"},
-            {"name": "target_head", "start": [-30.0, 175.0], "link": "head"},
-        ]
-    )
-    obstacles: list[dict] = dataclasses.field(
-        default_factory=lambda: [
-            {
-                "name": "ball",
-                "start": [260.0, 105.0],
-                "velocity": [-1.0, 0.0],
-                "radius": 20.0,
-                "bounds": [10.0, 0.0, 300.0, 300.0],
-            }
-        ]
-    )
-
-
-@register_task
 class HumanBodyTask(ReachTargetsTask):
     name = "human_body"
     summary = "23-DoF IE body: both hands and the head to targets, a ball sweeping in from the side (fig:example_matrix)"
-    config_cls = HumanBodyConfig
+
+    @classmethod
+    def defaults(cls) -> dict:
+        return {"body": {"links": human()}}
 
 
-__all__ = ["HumanBodyConfig", "HumanBodyTask", "human"]
+__all__ = ["HumanBodyTask", "human"]

@@ -13,10 +13,10 @@ import dataclasses
 
 import torch
 
-from pcaif import Precision, Prior, register_task
+from pcaif import Precision, Prior
 from pcaif.hierarchy import OrientationHold
+from pcaif.plotting import save_figure, subplots
 
-from ._common import save_figure, subplots
 from ._ie import IEArmConfig, ReachTargetsTask
 
 
@@ -26,21 +26,16 @@ class KeepOrientationConfig(IEArmConfig):
     pi_hold, pi_hold_vel: precisions of the hand orientation's prior and of its velocity's (zero).
     """
 
-    steps: int = 800
-    length_unit: float = 150.0
-    attractor_max_speed: float = 0.15  # a bounded hand speed keeps the orientation error small (0: 5.0°, 0.2: 1.95°)
-    init_deg: list[float] = dataclasses.field(default_factory=lambda: [60.0, 30.0, 30.0, -30.0])
-    targets: list[dict] = dataclasses.field(default_factory=lambda: [{"name": "ball", "start": [200.0, 250.0], "link": -1}])
     pi_hold: float = 1.0
     pi_hold_vel: float = 1.0
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_positive("pi_hold", "pi_hold_vel")
 
     def hand_orientation(self) -> float:
         """The hand's initial absolute orientation (radians): the sum of its chain's initial angles."""
-        body = self.body()
+        body = self.body.spec()
         return float(body.ancestors[-1].double() @ torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)))
 
 
@@ -51,15 +46,14 @@ def hand_orientation_error_deg(data: dict, target: float) -> torch.Tensor:
     return torch.rad2deg(torch.atan2(torch.sin(err), torch.cos(err))).abs()
 
 
-@register_task
 class KeepOrientationTask(ReachTargetsTask):
     name = "keep_orientation"
     summary = "4-DoF IE arm: reach a ball while the hand keeps its orientation (fig:example_maintain)"
     config_cls = KeepOrientationConfig
 
     def model_parts(self, cfg):
-        links = len(cfg.body())
-        hold = OrientationHold(cfg.body().ancestors, [links - 1], [cfg.hand_orientation()])
+        links = len(cfg.body.spec())
+        hold = OrientationHold(cfg.body.spec().ancestors, [links - 1], [cfg.hand_orientation()])
         pi = torch.tensor([cfg.pi_hold, cfg.pi_hold_vel]).view(2, 1, 1)
         return {"intrinsic_prior": Prior(Precision(pi, name="intrinsic/hold"), mean=hold)}
 

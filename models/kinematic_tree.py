@@ -3,16 +3,12 @@
 The tree: a trunk of 4 links, splitting into two branches of 4 links, each splitting into two tips of 4
 links (4 + 2·4 + 4·4 = 28 joints). One attractor per tip acts on that tip's extrinsic frame; the whole
 tree is one batched IE hierarchy (``pcaif.hierarchy``), so a step costs the same number of tensor ops as
-for a 4-link arm. See ``models/_ie.py``.
+for a 4-link arm. The scene and settings are in ``configs/kinematic_tree.yaml``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
-from pcaif import register_task
-
-from ._ie import IEArmConfig, ReachTargetsTask
+from ._ie import ReachTargetsTask
 
 
 def segment(links: list[dict], prefix: str, parent, n: int, length: float, first_deg: float) -> str:
@@ -38,29 +34,13 @@ def octopus() -> list[dict]:
     return links
 
 
-@dataclasses.dataclass
-class KinematicTreeConfig(IEArmConfig):
-    steps: int = 600
-    length_unit: float = 80.0
-    substeps: int = 4  # a stiffer IE link (pi_extrinsic 3), stable in four Euler steps a plant step
-    pi_extrinsic: float = 3.0
-    reach_tolerance: float = 15.0
-    links: list[dict] = dataclasses.field(default_factory=octopus)
-    targets: list[dict] = dataclasses.field(
-        default_factory=lambda: [
-            {"name": "target_la", "start": [-250.0, 300.0], "link": "la4"},
-            {"name": "target_lb", "start": [-100.0, 430.0], "link": "lb4"},
-            {"name": "target_ra", "start": [120.0, 420.0], "link": "ra4"},
-            {"name": "target_rb", "start": [260.0, 280.0], "link": "rb4"},
-        ]
-    )
-
-
-@register_task
 class KinematicTreeTask(ReachTargetsTask):
     name = "kinematic_tree"
     summary = "28-DoF IE tree: four branch tips to four targets (fig:example_octopus)"
-    config_cls = KinematicTreeConfig
+
+    @classmethod
+    def defaults(cls) -> dict:
+        return {"body": {"links": octopus()}}
 
 
-__all__ = ["KinematicTreeConfig", "KinematicTreeTask", "octopus", "segment"]
+__all__ = ["KinematicTreeTask", "octopus", "segment"]

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pcaif import Task, register_task
+from pcaif import Task
 from train.learn_kinematics import LearnKinematicsConfig, train
 
 
-@register_task
 class LearnKinematicsTask(Task):
     name = "learn_kinematics"
     summary = "learn limb lengths from proprioceptive angles and observed positions (training)"

@@ -18,12 +18,11 @@ from typing import ClassVar
 
 import torch
 
-from pcaif import register_task
 from pcaif.config import ConfigError
 from pcaif.hierarchy import CircleAttractor, LineAttractor
 from pcaif.kinematics import tree_forward_kinematics
+from pcaif.plotting import save_figure, subplots
 
-from ._common import save_figure, subplots
 from ._ie import IEArmConfig, IEArmTask
 
 
@@ -36,35 +35,27 @@ class PathMotionConfig(IEArmConfig):
     path_speed: speed along the path (plant units per step); path_gain: ``k`` back onto the path.
 
     The hand's velocity has to pass through every level of the IE chain, and each level loses a share
-    of it to the "no motion" priors of the links the path does not drive and to the elastic IE link. So
-    these tasks make those priors 100 times weaker than the reaching tasks (``pi_dynamics_free``,
-    ``pi_dynamics_orientation``) and the IE link stiffer (``pi_extrinsic`` 3, in 4 substeps): the hand
-    then covers ~90 % of the commanded path instead of ~35 %.
+    of it to the "no motion" priors of the links the path does not drive and to the elastic IE link, so
+    the preset ``configs/presets/path_motion.yaml`` weakens those priors (``attractor.pi_free``,
+    ``attractor.pi_orientation``) and the tasks use the stiffer IE link (preset ``stiff_ie``).
     """
 
     path: ClassVar[str] = "line"
-    steps: int = 300
-    length_unit: float = 150.0
-    substeps: int = 4
-    pi_extrinsic: float = 3.0
-    pi_dynamics_free: float = 0.001
-    pi_dynamics_orientation: float = 0.002
-    init_deg: list[float] = dataclasses.field(default_factory=lambda: [30.0, 60.0, 60.0, 30.0])
     direction_deg: float = 0.0
     radius: float = 80.0
     clockwise: bool = False
     path_speed: float = 1.0
     path_gain: float = 0.5
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_positive("radius", "path_speed")
         if self.path_gain < 0:
             raise ConfigError(f"path_gain must be >= 0, got {self.path_gain}")
 
     def start(self) -> torch.Tensor:
         """The hand's initial position (plant units)."""
-        body = self.body()
+        body = self.body.spec()
         angles = torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64))
         return tree_forward_kinematics(angles, torch.tensor(body.lengths, dtype=torch.float64), body.ancestors.double())[1][-1]
 
@@ -97,7 +88,7 @@ class PathMotionTask(IEArmTask):
     config_cls = PathMotionConfig
 
     def model_parts(self, cfg):
-        scale, hand = cfg.unit_length(), len(cfg.body()) - 1
+        scale, hand = cfg.body.unit_length(), len(cfg.body.spec()) - 1
         speed = cfg.path_speed / (scale * cfg.dt)  # model units per unit time
         if cfg.path == "line":
             attractor = LineAttractor(hand, (cfg.start() / scale).tolist(), cfg.heading().tolist(), speed, cfg.path_gain)
@@ -113,7 +104,7 @@ class PathMotionTask(IEArmTask):
     def metrics(self, data):
         hand = data["info/ends"][:, :, -1].double()  # (T, B, 2)
         err = self.cfg.path_error(hand)
-        arm = float(sum(self.cfg.body().lengths))
+        arm = float(sum(self.cfg.body.spec().lengths))
         return {
             "rms_path_error_rel": float(err.square().mean(0).sqrt().max() / arm),
             "max_path_error": float(err.max()),
@@ -139,7 +130,6 @@ class PathMotionTask(IEArmTask):
         return [save_figure(fig, out_dir, f"{self.name}.png")]
 
 
-@register_task
 class LinearMotionTask(PathMotionTask):
     name = "linear_motion"
     summary = "4-DoF IE arm: the hand moves along a straight line (first-order extrinsic attractor, fig:example_circular)"
@@ -148,11 +138,8 @@ class LinearMotionTask(PathMotionTask):
 @dataclasses.dataclass
 class CircularMotionConfig(PathMotionConfig):
     path: ClassVar[str] = "circle"
-    steps: int = 500
-    direction_deg: float = 0.0
 
 
-@register_task
 class CircularMotionTask(PathMotionTask):
     name = "circular_motion"
     summary = "4-DoF IE arm: the hand moves around a circle (first-order extrinsic attractor, fig:example_circular)"

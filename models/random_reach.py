@@ -23,12 +23,12 @@ import math
 
 import torch
 
-from pcaif import register_task
 from pcaif.config import ConfigError
 from pcaif.kinematics import tree_forward_kinematics
+from pcaif.metrics import first_step_within, obstacle_clearance, segment_clearance
+from pcaif.plotting import save_figure, subplots
 
-from ._common import first_step_within, save_figure, subplots
-from ._ie import IEArmConfig, IEArmTask, obstacle_clearance, segment_clearance
+from ._ie import IEArmConfig, IEArmTask
 
 MODES = ("static", "moving", "avoid")
 
@@ -40,31 +40,14 @@ class RandomReachConfig(IEArmConfig):
     target_limits_deg: ``(L, 2)`` ranges of the random postures whose hand positions are the targets.
     target_speed: speed of a moving target (plant units per step); target_box: half-side of its box.
     obstacle_fraction: where the obstacle sits on the hand–target line (``avoid``); obstacle_radius: its size.
-    substeps, pi_extrinsic, pi_dynamics, attractor_gain, dt_action, pi_objects_vel: a stiff IE link
-    (``Π_e`` 10 instead of 0.75), a stronger and more precise pull, a faster reflex arc and a more trusted
-    target velocity than the other IE tasks, integrated in 16 substeps: static reaches take 61 steps
-    instead of 234 and moving targets are tracked within ~1.6 instead of ~27.
-    plan_path, pi_plan, plan_speed: with an obstacle (``avoid``) the agent plans a path of postures around
-    it from its initial beliefs (:class:`~pcaif.hierarchy.PosturePlanner`) and its angles follow it
-    (:class:`~pcaif.hierarchy.PosturePath`): the obstacle sits in the middle of the hand's straight way,
-    where attraction and repulsion alone balance or cross it (18 of 20 arms crossed at seed 0).
     success_tolerance: hand–target distance that counts as a success.
+
+    ``configs/random_reach.yaml`` sets a stiffer IE link in more substeps, a stronger pull, a faster reflex
+    arc and a more trusted target velocity than the other IE tasks, and enables the posture planner
+    (it acts only with an obstacle: the obstacle sits in the middle of the hand's straight way, where
+    attraction and repulsion alone balance or cross it).
     """
 
-    steps: int = 600
-    length_unit: float = 150.0
-    batch_size: int = 20
-    substeps: int = 16  # sixteen Euler steps a plant step keep the stiff IE link below stable
-    pi_extrinsic: float = 10.0
-    pi_dynamics: float = 4.0
-    attractor_gain: float = 1.0
-    pi_limits: float = 10.0  # the ±180° joints: a belief past a limit leaves the hand behind
-    dt_action: float = 3.0  # a faster reflex arc
-    pi_objects_vel: float = 4.0  # trust the seen target velocity more
-    plan_path: bool = True  # with an obstacle (avoid): plan a path of postures around it, then follow it
-    pi_plan: float = 10.0
-    plan_speed: float = 0.4
-    init_deg: list[float] = dataclasses.field(default_factory=lambda: [90.0, 0.0, 0.0, 0.0])
     mode: str = "static"
     target_limits_deg: list[list[float]] = dataclasses.field(
         default_factory=lambda: [[0.0, 180.0], [-10.0, 120.0], [-10.0, 120.0], [-60.0, 60.0]]
@@ -75,19 +58,19 @@ class RandomReachConfig(IEArmConfig):
     obstacle_radius: float = 20.0
     success_tolerance: float = 7.5
 
-    def validate(self) -> None:
+    def check(self) -> None:
         if self.mode not in MODES:
             raise ConfigError(f"mode must be one of {MODES}, got '{self.mode}'")
-        self.require_length(len(self.body()), "target_limits_deg")
+        self.require_length(len(self.body.spec()), "target_limits_deg")
         for j, (lo, hi) in enumerate(self.target_limits_deg):
             if not lo < hi:
                 raise ConfigError(f"target_limits_deg[{j}]: need min < max, got [{lo}, {hi}]")
         self.require_positive("target_box", "success_tolerance", "obstacle_radius")
-        if self.mode == "moving" and math.sqrt(2) * self.target_box >= 0.9 * sum(self.body().lengths):
+        if self.mode == "moving" and math.sqrt(2) * self.target_box >= 0.9 * sum(self.body.spec().lengths):
             raise ConfigError(f"target_box {self.target_box} is too large for this arm: its corners would be out of reach")
         if not 0.0 < self.obstacle_fraction < 1.0:
             raise ConfigError(f"obstacle_fraction must be in (0, 1), got {self.obstacle_fraction}")
-        super().validate()
+        super().check()
 
 
 def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
@@ -97,7 +80,7 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
     any move) is drawn again, up to 100 times.
     """
     gen = torch.Generator().manual_seed(cfg.seed)
-    body = cfg.body()
+    body = cfg.body.spec()
     lim = torch.tensor(cfg.target_limits_deg, dtype=torch.float64)
     lengths, ancestors = torch.tensor(body.lengths, dtype=torch.float64), body.ancestors.double()
     start_joints = tree_forward_kinematics(torch.deg2rad(torch.tensor(body.init_deg, dtype=torch.float64)), lengths, ancestors)
@@ -138,7 +121,6 @@ def random_scenes(cfg: RandomReachConfig) -> tuple[list[dict], list[dict]]:
     return [target], obstacles
 
 
-@register_task
 class RandomReachTask(IEArmTask):
     name = "random_reach"
     summary = "4-DoF IE arm: random reachable targets, one per batch element; --set mode=static|moving|avoid"

@@ -7,10 +7,13 @@ import math
 
 import torch
 
-from pcaif import Agent, ArmWorld, Attractor, Precision, SensorMap, Task, Unit, register_task
+from pcaif import Agent, ArmWorld, Attractor, Precision, SensorMap, Task, Unit
+from pcaif.bodies import proprio_noise, proprio_pathway
+from pcaif.metrics import first_step_within
+from pcaif.plotting import save_figure, subplots
 from pcaif.rollout import GradientRecorder
 
-from ._common import ArmTaskConfig, first_step_within, proprio_noise, proprio_pathway, save_figure, subplots
+from ._common import ArmTaskConfig
 
 LENGTH = 100.0  #: drawing only: the task is about the angle
 
@@ -24,7 +27,6 @@ class ReachConfig(ArmTaskConfig):
     tolerance_deg: threshold of ``steps_to_1deg``.
     """
 
-    steps: int = 150
     rho_deg: float = 120.0
     belief_init_deg: float = -40.0
     arm_init_deg: float = 0.0
@@ -32,7 +34,6 @@ class ReachConfig(ArmTaskConfig):
     tolerance_deg: float = 1.0
 
 
-@register_task
 class ReachTask(Task):
     name = "reach"
     summary = "1-DoF reaching of a fixed angle with a dynamics attractor (fig:example_reaching)"
@@ -41,7 +42,7 @@ class ReachTask(Task):
 
     def build(self):
         cfg = self.cfg
-        likelihood, sensor, action_map = proprio_pathway(cfg, "arm", 1)
+        likelihood, sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "arm", 1)
         unit = Unit(
             "arm",
             (1,),
@@ -52,9 +53,9 @@ class ReachTask(Task):
             likelihoods={"proprio": likelihood},
             batch_size=cfg.batch_size,
         )
-        agent = Agent([unit], dt=cfg.dt, sensors=SensorMap([sensor]), action_map=action_map, dt_action=cfg.dt_action)
+        agent = Agent([unit], dt=cfg.dt, sensors=SensorMap([sensor]), action_map=action_map, dt_action=cfg.proprio.dt_action)
         plant = ArmWorld(
-            [LENGTH], [cfg.arm_init_deg], dt=cfg.dt, noise=proprio_noise(cfg), batch_size=cfg.batch_size, device=cfg.device
+            [LENGTH], [cfg.arm_init_deg], dt=cfg.dt, noise=proprio_noise(cfg.proprio), batch_size=cfg.batch_size, device=cfg.device
         )
         return agent, plant
 

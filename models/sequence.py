@@ -47,15 +47,16 @@ from pcaif import (
     SensorMap,
     Unit,
     planar_forward_kinematics,
-    register_task,
 )
+from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
 from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, predicted_outcomes
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, with_stay
 from pcaif.plants.base import Observation
+from pcaif.plotting import save_figure, subplots
 from pcaif.rollout import section
 
-from ._common import ArmTask, ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from ._common import ArmTask, ArmTaskConfig
 from .affordances import HandPositions, copy_intentions
 
 TARGETS = ("t1", "t2", "t3")  #: entities 1–3 of the hidden states; intentions and contacts 1–3 (0: stay / none)
@@ -219,7 +220,6 @@ class SequenceConfig(ArmTaskConfig):
     pi_visual, pi_dynamics: precision of the positions (in units of the reach) and ``Πₓ``.
     """
 
-    steps: int = 300
     lengths: list[float] = dataclasses.field(default_factory=lambda: [100.0, 140.0, 180.0, 80.0])
     arm_init_deg: list[float] = dataclasses.field(default_factory=lambda: [40.0, 30.0, 20.0, 10.0])
     t1: list[float] = dataclasses.field(default_factory=lambda: [280.0, 200.0])
@@ -242,8 +242,8 @@ class SequenceConfig(ArmTaskConfig):
     pi_visual: float = 3.0
     pi_dynamics: float = 0.5
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         if len(self.arm_init_deg) != len(self.lengths):
             raise ConfigError(f"arm_init_deg needs {len(self.lengths)} entries (one per length)")
         if sorted(self.order) != [1, 2, 3]:
@@ -255,7 +255,6 @@ class SequenceConfig(ArmTaskConfig):
         self.require_positive("touch_radius", "window", "horizon", "gamma", "pi_visual", "pi_dynamics")
 
 
-@register_task
 class SequenceTask(ArmTask):
     name = "sequence"
     summary = "4-DoF arm: touch three targets in the order of a discrete model's preferences C (fig:interface)"
@@ -269,7 +268,7 @@ class SequenceTask(ArmTask):
         cause = CategoricalCause("goal", N, window=cfg.window, prior=stay, batch_size=cfg.batch_size)
         plant = self._plant()
         self.planner = SequencePlanner(self._discrete_model(), cfg.horizon, cfg.gamma, self._contact(plant), cfg.batch_size)
-        _, proprio_sensor, action_map = proprio_pathway(cfg, "arm", len(cfg.lengths))
+        _, proprio_sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "arm", len(cfg.lengths))
         vision = Sensor(["hand", *TARGETS], "arm", "vision", scale=1 / sum(cfg.lengths), stack=True)
         agent = HybridAgent(
             [arm],
@@ -279,7 +278,7 @@ class SequenceTask(ArmTask):
             dt=cfg.dt,
             sensors=SensorMap([proprio_sensor, vision]),
             action_map=action_map,
-            dt_action=cfg.dt_action,
+            dt_action=cfg.proprio.dt_action,
         )
         return agent, plant
 
@@ -287,7 +286,7 @@ class SequenceTask(ArmTask):
         cfg = self.cfg
         joints = len(cfg.lengths)
         lengths = torch.tensor(cfg.lengths)
-        proprio, _, _ = proprio_pathway(cfg, "arm", joints)
+        proprio, _, _ = proprio_pathway(cfg.proprio, cfg.dt, "arm", joints)
         vision = Likelihood(HandPositions(lengths, float(lengths.sum())), Precision(cfg.pi_visual, name="arm/vision"))
         arm = Unit(
             "arm",
@@ -301,7 +300,7 @@ class SequenceTask(ArmTask):
             batch_size=cfg.batch_size,
         )
         posterior = torch.full((N, joints), cfg.pi_dynamics)  # Laplace precision of x'
-        posterior[0] += cfg.pi_proprio_vel  # the self's velocity is observed
+        posterior[0] += cfg.proprio.pi_vel  # the self's velocity is observed
         return arm, HybridUnit(arm, "goal", posterior_precision=posterior)
 
     def _discrete_model(self) -> DiscreteModel:
@@ -328,7 +327,7 @@ class SequenceTask(ArmTask):
             dt=cfg.dt,
             objects=objects,
             touch_radius=cfg.touch_radius,
-            noise=proprio_noise(cfg),
+            noise=proprio_noise(cfg.proprio),
             batch_size=cfg.batch_size,
             device=cfg.device,
         )

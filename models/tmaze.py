@@ -11,12 +11,11 @@ import dataclasses
 
 import torch
 
-from pcaif import Task, register_task
+from pcaif import Task
 from pcaif.config import ConfigError, TaskConfig
 from pcaif.discrete import CategoricalProcess, DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, tmaze
 from pcaif.discrete.worlds import TMAZE_LOCATIONS
-
-from ._common import save_figure, subplots
+from pcaif.plotting import save_figure, subplots
 
 CUE = TMAZE_LOCATIONS.index("cue")
 REWARD = 1  #: index of the "reward" outcome of the reward modality
@@ -37,7 +36,6 @@ class TMazeConfig(TaskConfig):
     d0: initial Dirichlet count of every state in ``pD``.
     """
 
-    steps: int = 60
     horizon: int = 2
     reward_probability: float = 0.98
     cue_validity: float = 1.0
@@ -49,15 +47,14 @@ class TMazeConfig(TaskConfig):
     learn_D: bool = False
     d0: float = 1.0
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_positive("horizon", "gamma", "action_precision", "d0")
         for name in ("reward_probability", "cue_validity", "context_left_probability"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
 
 
-@register_task
 class TMazeTask(Task):
     name = "tmaze"
     summary = "discrete T-maze: plan with the expected free energy, visit the cue, then the rewarded arm (sec:dyn_plan)"

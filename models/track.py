@@ -7,11 +7,13 @@ import math
 
 import torch
 
-from pcaif import Agent, ArmWorld, Attractor, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit, register_task
+from pcaif import Agent, ArmWorld, Attractor, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit
+from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
+from pcaif.plotting import save_figure, subplots
 from pcaif.rollout import section
 
-from ._common import ArmTaskConfig, proprio_noise, proprio_pathway, save_figure, subplots
+from ._common import ArmTaskConfig
 
 LENGTH = 100.0
 
@@ -33,7 +35,6 @@ class TrackConfig(ArmTaskConfig):
     pi_dynamics, attractor_gain: ``Πₓ`` and ``k``.
     """
 
-    steps: int = 300
     target_start_deg: float = 60.0
     target_speed_deg: float = 0.8
     belief_init_deg: float = 0.0
@@ -43,13 +44,12 @@ class TrackConfig(ArmTaskConfig):
     pi_dynamics: float = 1.0
     attractor_gain: float = 1.0
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         if self.cause_orders not in (1, 2):
             raise ConfigError(f"cause_orders must be 1 or 2, got {self.cause_orders}")
 
 
-@register_task
 class TrackTask(Task):
     name = "track"
     summary = "1-DoF tracking of a rotating target encoded as a hidden cause (fig:example_tracking)"
@@ -59,7 +59,7 @@ class TrackTask(Task):
     def build(self):
         cfg = self.cfg
         kv = cfg.cause_orders
-        likelihood, sensor, action_map = proprio_pathway(cfg, "arm", 1)
+        likelihood, sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "arm", 1)
         target_pi = torch.tensor([cfg.pi_target, cfg.pi_target_vel][:kv]).view(kv, 1)
         unit = Unit(
             "arm",
@@ -78,7 +78,7 @@ class TrackTask(Task):
             batch_size=cfg.batch_size,
         )
         sensors = SensorMap([sensor, Sensor("target_angle", "arm", "target", orders=kv, dt=cfg.dt)])
-        agent = Agent([unit], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action)
+        agent = Agent([unit], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.proprio.dt_action)
         target = ObjectSpec(
             "target",
             motion="rotating",
@@ -92,7 +92,7 @@ class TrackTask(Task):
             [cfg.belief_init_deg],
             dt=cfg.dt,
             objects=[target],
-            noise=proprio_noise(cfg),
+            noise=proprio_noise(cfg.proprio),
             batch_size=cfg.batch_size,
             device=cfg.device,
         )

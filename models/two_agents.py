@@ -20,12 +20,14 @@ import math
 
 import torch
 
-from pcaif import Agent, AgentGroup, ArmWorld, Likelihood, Precision, Sensor, SensorMap, register_task
+from pcaif import Agent, AgentGroup, ArmWorld, Likelihood, Precision, Sensor, SensorMap, Task
+from pcaif.bodies import AttractorSettings, IELinkSettings, ProprioSettings, ie_proprio, proprio_pathway
 from pcaif.config import ConfigError
 from pcaif.hierarchy import LinkAttractor, PlanarIE, SumDynamics, ie_units
 from pcaif.kinematics import BodySpec
+from pcaif.plotting import save_figure, subplots
 
-from ._common import ArmTaskConfig, Task, proprio_pathway, save_figure, subplots
+from ._common import ArmTaskConfig
 
 
 @dataclasses.dataclass
@@ -34,44 +36,29 @@ class TwoAgentsConfig(ArmTaskConfig):
     lengths_a, init_a_deg, lengths_b, init_b_deg: the two chains (b's angles in the world frame).
     base_b: where ``b``'s base is (``a``'s is the origin).
     goal_link_b: the link of ``b`` whose end ``a`` reaches (0: ``b``'s elbow); ``b`` reaches ``a``'s hand.
-    pi_extrinsic, pi_vision, pi_vision_other, pi_dynamics, pi_dynamics_free, pi_dynamics_orientation,
-    attractor_gain, length_unit: as in the IE arms (``models/_ie.py``); ``pi_vision_other`` weighs the
-    observed positions of the other agent's links (and of its base).
+    proprio, ie, attractor, pi_vision, length_unit: as in the IE arms (:class:`pcaif.bodies.IEArmSettings`);
+    ``pi_vision_other`` weighs the observed positions of the other agent's links (and of its base).
     """
 
-    steps: int = 600
     lengths_a: list[float] = dataclasses.field(default_factory=lambda: [50.0, 50.0, 50.0, 40.0, 30.0])
     init_a_deg: list[float] = dataclasses.field(default_factory=lambda: [60.0, 20.0, 20.0, 10.0, 10.0])
     lengths_b: list[float] = dataclasses.field(default_factory=lambda: [100.0, 80.0, 60.0])
     init_b_deg: list[float] = dataclasses.field(default_factory=lambda: [120.0, 20.0, 20.0])
     base_b: list[float] = dataclasses.field(default_factory=lambda: [280.0, 0.0])
     goal_link_b: int = 0
-    pi_proprio: float = 0.3
-    pi_proprio_vel: float = 0.15
-    dt_action: float = 1.7
-    pi_extrinsic: float = 0.75
+    proprio: ProprioSettings = dataclasses.field(default_factory=ie_proprio)
+    ie: IELinkSettings = dataclasses.field(default_factory=IELinkSettings)
+    attractor: AttractorSettings = dataclasses.field(default_factory=AttractorSettings)
     pi_vision: float = 0.4
     pi_vision_other: float = 1.0
-    pi_dynamics: float = 1.6
-    pi_dynamics_free: float = 0.1
-    pi_dynamics_orientation: float = 0.2
-    attractor_gain: float = 0.35
     length_unit: float = 60.0
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_length(len(self.lengths_a), "init_a_deg")
         self.require_length(len(self.lengths_b), "init_b_deg")
         self.require_length(2, "base_b")
-        self.require_positive(
-            "pi_extrinsic",
-            "pi_vision",
-            "pi_vision_other",
-            "pi_dynamics",
-            "pi_dynamics_free",
-            "pi_dynamics_orientation",
-            "length_unit",
-        )
+        self.require_positive("pi_vision", "pi_vision_other", "length_unit")
         if not 0 <= self.goal_link_b < len(self.lengths_b):
             raise ConfigError(f"goal_link_b: {self.goal_link_b} is not a link of b's {len(self.lengths_b)}-link chain")
         if math.hypot(*self.base_b) == 0:
@@ -118,23 +105,23 @@ def build_member(cfg: TwoAgentsConfig, prefix: str, own, own_abs_deg, other, oth
         base=(base[0] / scale, base[1] / scale, 0.0),
     )
     names = (f"{prefix}_intrinsic", f"{prefix}_extrinsic")
-    proprio, proprio_sensor, action_map = proprio_pathway(cfg, names[0], n)
+    proprio, proprio_sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, names[0], n)
     pi_vision = torch.full((1, links, 1), cfg.pi_vision_other)
     pi_vision[:, :n] = cfg.pi_vision
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(pi_vision, name=f"{names[1]}/vision"), linear=True)
-    pi_dyn = torch.full((1, 1, links, 4), cfg.pi_dynamics_free)
-    pi_dyn[..., 2:] = cfg.pi_dynamics_orientation
-    pi_dyn[0, 0, n - 1, :2] = cfg.pi_dynamics
+    pi_dyn = torch.full((1, 1, links, 4), cfg.attractor.pi_free)
+    pi_dyn[..., 2:] = cfg.attractor.pi_orientation
+    pi_dyn[0, 0, n - 1, :2] = cfg.attractor.pi
     unit_i, unit_e = ie_units(
         ie,
         torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),
-        Precision(cfg.pi_extrinsic, name=f"{names[1]}/ie"),
+        Precision(cfg.ie.pi_extrinsic, name=f"{names[1]}/ie"),
         names=names,
         link_orders=2,
         intrinsic={"likelihoods": {"proprio": proprio}},
         extrinsic={
             "likelihoods": {"vision": vision},
-            "dynamics": SumDynamics([LinkAttractor(n - 1, n + 1 + goal, cfg.attractor_gain)]),
+            "dynamics": SumDynamics([LinkAttractor(n - 1, n + 1 + goal, cfg.attractor.gain)]),
             "dynamics_precision": Precision(pi_dyn, name=f"{names[1]}/dynamics"),
         },
         batch_size=cfg.batch_size,
@@ -143,11 +130,10 @@ def build_member(cfg: TwoAgentsConfig, prefix: str, own, own_abs_deg, other, oth
     proprio.g = lambda x, v, n=n: x[:, 0, :n]
     sensors = SensorMap([proprio_sensor, Sensor("ends", names[1], "vision", scale=1 / scale)])
     return Agent(
-        [unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.dt_action, substeps=cfg.substeps
+        [unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.proprio.dt_action, substeps=cfg.integrator.substeps
     )
 
 
-@register_task
 class TwoAgentsTask(Task):
     name = "two_agents"
     summary = "5-DoF and 3-DoF IE arms with conflicting goals, each modelling the other (fig:frames_objects)"

@@ -1,65 +1,76 @@
-"""Typed task configs: dataclass defaults, YAML files that hold what differs, ``--set`` overrides."""
+"""Task configs: a tree of component settings, merged from YAML files and dotted ``--set`` overrides.
+
+A task's config is a :class:`TaskConfig` dataclass whose fields are run settings and its components'
+:class:`~pcaif.core.settings.Settings`. :func:`build_config` starts from the dataclass defaults (each
+component owns its own), merges each layer in turn with OmegaConf's structured configs (typed: a value
+of the wrong type is an error naming its dotted key), then validates the tree. A YAML file may name
+``presets`` (shared layers, one file each, merged before the file's own values).
+"""
 
 from __future__ import annotations
 
 import dataclasses
-import os
-import types
-import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
 import torch
 import yaml
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-__all__ = ["TaskConfig", "ConfigError", "build_config", "config_dir", "parse_overrides", "to_dict"]
+from .core.settings import ConfigError, IntegratorSettings, Settings
+
+__all__ = [
+    "ConfigError",
+    "IntegratorSettings",
+    "Settings",
+    "TaskConfig",
+    "build_config",
+    "config_layers",
+    "load_yaml",
+    "nest",
+    "parse_overrides",
+    "to_dict",
+]
 
 C = TypeVar("C", bound="TaskConfig")
-
-
-class ConfigError(ValueError):
-    """A config key or value is not valid for the task."""
+PRESETS_KEY = "presets"  #: the YAML key naming the presets a config file builds on
 
 
 @dataclasses.dataclass
-class TaskConfig:
+class TaskConfig(Settings):
     """Settings every task has.
 
     Attributes:
         steps: number of perception–action cycles.
         seed: seed of the plant's generator.
         batch_size: independent agents run at once.
-        dt: belief update step and plant time step.
-        substeps: Euler steps of the agent per plant step (:attr:`pcaif.Agent.substeps`), for stiff models.
         log_every: steps between TensorBoard scalars.
         device: torch device.
         dtype: ``float32`` or ``float64``.
         compile: use the traced and compiled update (:meth:`pcaif.Agent.compile_update`).
+        integrator: ``dt`` and ``substeps`` of the agent (and ``dt`` of the plant).
     """
 
     steps: int = 300
     seed: int = 0
     batch_size: int = 1
-    dt: float = 0.3
-    substeps: int = 1
     log_every: int = 1
     device: str = "cpu"
     dtype: str = "float32"
     compile: bool = False
+    integrator: IntegratorSettings = dataclasses.field(default_factory=IntegratorSettings)
 
-    def validate(self) -> None:
-        """Check values; tasks extend this. Raises :class:`ConfigError` naming the field."""
-        for name in ("steps", "batch_size", "log_every", "substeps"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
-        self.require_positive("dt")
+    @property
+    def dt(self) -> float:
+        """The plant's (and the beliefs') time step, ``integrator.dt``."""
+        return self.integrator.dt
 
+    def check(self) -> None:
+        self.require_at_least(1, "steps", "batch_size", "log_every")
         if self.dtype not in ("float32", "float64"):
             raise ConfigError(f"dtype must be float32 or float64, got {self.dtype!r}")
-        self._check_device()
-
-    def _check_device(self) -> None:
         try:
             device = torch.device(self.device)
         except RuntimeError:
@@ -67,95 +78,119 @@ class TaskConfig:
         if device.type == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"device: {self.device!r} requested but CUDA is not available here")
 
-    def require_length(self, length: int, *names: str) -> None:
-        """Raise :class:`ConfigError` unless every named list field has ``length`` entries."""
-        for name in names:
-            if len(getattr(self, name)) != length:
-                raise ConfigError(f"{name} must have {length} entries, got {getattr(self, name)}")
 
-    def require_positive(self, *names: str) -> None:
-        """Raise :class:`ConfigError` unless every named field is > 0."""
-        for name in names:
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
-
-
-def config_dir() -> Path:
-    """``$PCAIF_CONFIG_DIR`` or the repository's ``configs/``."""
-    env = os.environ.get("PCAIF_CONFIG_DIR")
-    return Path(env) if env else Path(__file__).resolve().parent.parent / "configs"
-
-
-def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
-    """``["a=1", "b=[1, 2]"]`` → ``{"a": 1, "b": [1, 2]}`` (values parsed as YAML)."""
-    out = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"--set expects key=value, got {pair!r}")
-        out[key.strip()] = yaml.safe_load(value)
+def nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"a.b": 1, "c": 2}`` → ``{"a": {"b": 1}, "c": 2}`` (nested mappings are nested further)."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        *parents, leaf = str(key).split(".")
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{key}: '{part}' is set both as a value and as a group")
+        node[leaf] = nest(value) if isinstance(value, Mapping) else value
     return out
 
 
-def _coerce_value(hint: Any, value: Any, name: str) -> Any:
-    """``value`` as the type ``hint`` says (recursively for lists and dicts), or :class:`ConfigError`."""
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        options = [a for a in args if a is not type(None)]
-        for option in options:
-            try:
-                return _coerce_value(option, value, name)
-            except ConfigError:
-                pass
-        raise ConfigError(f"{name}: expected {' or '.join(_type_name(a) for a in args)}, got {value!r}")
-    if origin in (list, tuple) and isinstance(value, (list, tuple)):
-        item = args[0] if args else Any
-        return [_coerce_value(item, v, f"{name}[{i}]") for i, v in enumerate(value)]
-    if origin is dict and isinstance(value, dict):
-        return dict(value)
-    if hint is Any:
-        return value
-    if hint is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
-    if hint in (int, bool, str) and type(value) is hint:
-        return value
-    if hint is dict and isinstance(value, dict):
-        return dict(value)
-    raise ConfigError(f"{name}: expected {_type_name(hint)}, got {value!r}")
+def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
+    """``["a.b=1", "c=[1, 2]"]`` → ``{"a": {"b": 1}, "c": [1, 2]}`` (values parsed as YAML)."""
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set expects key=value, got {pair!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return nest(out)
 
 
-def _type_name(hint: Any) -> str:
-    return "null" if hint is type(None) else str(hint) if typing.get_origin(hint) else getattr(hint, "__name__", str(hint))
+def _check_keys(cls: type, layer: Mapping[str, Any], prefix: str, source: str) -> None:
+    """Raise :class:`ConfigError` for a key of ``layer`` that ``cls`` (a dataclass) has not, listing the valid ones."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key, value in layer.items():
+        if key not in fields:
+            where = f" under '{prefix.rstrip('.')}'" if prefix else ""
+            raise ConfigError(f"{source}: unknown key '{prefix}{key}'; valid keys{where}: {', '.join(fields)}")
+        sub = _settings_type(cls, key)
+        if sub is not None:
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{source}: '{prefix}{key}' is a group of settings ({', '.join(_names(sub))}), got {value!r}")
+            _check_keys(sub, value, f"{prefix}{key}.", source)
 
 
-def _coerce(cls: type, name: str, value: Any) -> Any:
-    return _coerce_value(typing.get_type_hints(cls)[name], value, name)
+def _names(cls: type) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def _settings_type(cls: type, name: str) -> type | None:
+    hint = _hints(cls)[name]
+    return hint if isinstance(hint, type) and issubclass(hint, Settings) else None
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    import typing
+
+    return typing.get_type_hints(cls)
 
 
 def build_config(cls: type[C], *layers: Mapping[str, Any], source: str = "config") -> C:
-    """Dataclass defaults, then each mapping of ``layers`` in turn; unknown keys are an error."""
-    valid = [f.name for f in dataclasses.fields(cls)]
-    values: dict[str, Any] = {}
+    """Dataclass defaults, then each (nested or dotted) mapping of ``layers`` in turn, validated.
+
+    Raises:
+        ConfigError: an unknown key (the valid ones at its level are listed), a value of the wrong type,
+            or a value the settings' own checks refuse; the message names the dotted key.
+    """
+    merged = OmegaConf.structured(cls)
     for layer in layers:
-        unknown = sorted(set(layer) - set(valid))
-        if unknown:
-            raise ConfigError(f"{source}: unknown key(s) {unknown}; valid keys: {', '.join(valid)}")
-        values.update({k: _coerce(cls, k, v) for k, v in layer.items()})
-    cfg = cls(**values)
-    cfg.validate()
+        layer = nest(layer)
+        _check_keys(cls, layer, "", source)
+        try:
+            merged = OmegaConf.merge(merged, layer)
+        except OmegaConfBaseException as err:
+            key = getattr(err, "full_key", "") or "?"
+            raise ConfigError(f"{source}: {key}: {str(err).splitlines()[0]}") from None
+    cfg = OmegaConf.to_object(merged)
+    try:
+        cfg.validate()
+    except ConfigError as err:
+        raise ConfigError(f"{source}: {err}") from None
     return cfg
 
 
-def to_dict(cfg: TaskConfig) -> dict[str, Any]:
+def to_dict(cfg: Settings) -> dict[str, Any]:
+    """The config as plain nested dicts and lists (for ``config.yaml``)."""
     return dataclasses.asdict(cfg)
 
 
-def load_yaml(path: Path) -> dict[str, Any]:
-    if not path.exists():
-        return {}
-    data = yaml.safe_load(path.read_text()) or {}
+def load_yaml(path: Path | Any) -> dict[str, Any]:
+    """A YAML mapping from ``path`` (a file or an ``importlib.resources`` traversable).
+
+    Raises:
+        ConfigError: the file does not exist, does not parse, or is not a mapping.
+    """
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such config file")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML: {str(err).splitlines()[0]}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of keys to values")
     return data
+
+
+def config_layers(path: Path | Any, presets_dir: Path | Any) -> list[dict[str, Any]]:
+    """The layers of one config file: each preset it names (``presets: [name, …]``, from ``presets_dir``), then its own values."""
+    data = load_yaml(path)
+    names = data.pop(PRESETS_KEY, [])
+    names = [names] if isinstance(names, str) else names
+    if not isinstance(names, Iterable) or not all(isinstance(n, str) for n in names):
+        raise ConfigError(f"{path}: '{PRESETS_KEY}' must be a list of preset names, got {names!r}")
+    layers = []
+    for name in names:
+        preset = presets_dir / f"{name}.yaml"
+        if not preset.is_file():
+            available = sorted(p.name.removesuffix(".yaml") for p in presets_dir.iterdir() if p.name.endswith(".yaml"))
+            raise ConfigError(f"{path}: unknown preset '{name}' (presets: {', '.join(available)})")
+        layers.append(load_yaml(preset))
+    return [*layers, data]

@@ -13,7 +13,7 @@ from typing import Any
 import torch
 import yaml
 
-from .config import ConfigError, build_config, config_dir, load_yaml, to_dict
+from .config import ConfigError, build_config, config_layers, load_yaml, to_dict
 from .logging import TensorBoardLogger, save_gif
 from .rollout import Recorder, rollout
 from .tasks import DEFAULT_TASK, get_task
@@ -35,11 +35,14 @@ def default_dtype(name: str):
 
 
 def resolve_config(task: str, overrides: Mapping[str, Any] | None = None, path: str | Path | None = None):
-    """Dataclass defaults ← ``configs/<task>.yaml`` (or ``path``) ← ``overrides``."""
+    """The task's config: dataclass defaults ← the task's :meth:`~pcaif.Task.defaults` ← its YAML (or the file
+    ``path``, with the presets either names) ← ``overrides`` (nested or dotted keys)."""
     cls = get_task(task)
-    layer = load_yaml(Path(path) if path else config_dir() / f"{task}.yaml")
-    layer.pop("task", None)
-    return build_config(cls.config_cls, layer, dict(overrides or {}), source=f"task '{task}'")
+    source = cls.config_file() if path is None else Path(path)
+    layers = config_layers(source, cls.config_dir() / "presets") if path is not None or source.is_file() else []
+    for layer in layers:
+        layer.pop("task", None)
+    return build_config(cls.config_cls, cls.defaults(), *layers, dict(overrides or {}), source=f"task '{task}'")
 
 
 def task_of_config(path: str | Path, default: str) -> str:
@@ -85,16 +88,16 @@ def run_task(
 
 
 def build_job(job) -> tuple[Any, Any]:
-    """``job.build()``, then the config's ``substeps`` set on the agent.
+    """``job.build()``, then the config's ``integrator.substeps`` set on the agent.
 
     Raises:
-        ConfigError: ``substeps`` other than 1 for a task whose agent does not integrate in time.
+        ConfigError: ``integrator.substeps`` other than 1 for a task whose agent does not integrate in time.
     """
     agent, plant = job.build()
     if hasattr(agent, "substeps"):
-        agent.substeps = job.cfg.substeps
-    elif job.cfg.substeps != 1:
-        raise ConfigError(f"substeps: the agent of task '{job.name}' takes no Euler steps (substeps must be 1)")
+        agent.substeps = job.cfg.integrator.substeps
+    elif job.cfg.integrator.substeps != 1:
+        raise ConfigError(f"integrator.substeps: the agent of task '{job.name}' takes no Euler steps (substeps must be 1)")
     return agent, plant
 
 

@@ -1,8 +1,18 @@
-"""The task registry: a task is a config dataclass plus a small builder, chosen by name."""
+"""The task registry: a task is a config dataclass, a YAML of what differs from its defaults, and a small builder.
+
+Tasks are found through the ``pcaif.tasks`` entry-point group, so any installed package can add some::
+
+    [project.entry-points."pcaif.tasks"]
+    my_task = "my_package.my_module:MyTask"
+
+:func:`register_task` adds one at run time (a notebook, a test). The library never imports a task
+package by name.
+"""
 
 from __future__ import annotations
 
-import importlib
+import importlib.metadata
+import importlib.resources
 from pathlib import Path
 from typing import Any
 
@@ -12,17 +22,19 @@ from .config import TaskConfig
 from .core.agent import Agent, StepOutput
 from .plants.base import Observation, Plant
 
-__all__ = ["Task", "register_task", "get_task", "list_tasks", "DEFAULT_TASK"]
+__all__ = ["DEFAULT_TASK", "ENTRY_POINT_GROUP", "Task", "get_task", "list_tasks", "register_task"]
 
-DEFAULT_TASK = "affordances"
-_REGISTRY: dict[str, type[Task]] = {}
+DEFAULT_TASK = "affordances"  #: the task of ``pcaif run`` without a name
+ENTRY_POINT_GROUP = "pcaif.tasks"
+_REGISTERED: dict[str, type[Task]] = {}
 
 
 class Task:
-    """Base class of the tasks in ``models/``.
+    """Base class of the tasks.
 
     Subclasses set :attr:`name`, :attr:`summary`, :attr:`config_cls` and implement :meth:`build` and
-    :meth:`metrics`; :meth:`step_metrics`, :meth:`plot` and :meth:`scene` are optional.
+    :meth:`metrics`; :meth:`step_metrics`, :meth:`plot` and :meth:`scene` are optional. The task's
+    YAML is ``configs/<name>.yaml`` inside the package that holds the task's module (:meth:`config_file`).
     """
 
     name: str = ""
@@ -33,6 +45,22 @@ class Task:
 
     def __init__(self, cfg: TaskConfig):
         self.cfg = cfg
+
+    @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        """Values computed in Python that the YAML would otherwise spell out (a generated body), merged
+        over the dataclass defaults and under the YAML."""
+        return {}
+
+    @classmethod
+    def config_dir(cls):
+        """The ``configs`` folder shipped with the task's package (an ``importlib.resources`` traversable)."""
+        return importlib.resources.files(cls.__module__.partition(".")[0]) / "configs"
+
+    @classmethod
+    def config_file(cls):
+        """The task's YAML: ``configs/<name>.yaml`` of its package."""
+        return cls.config_dir() / f"{cls.name}.yaml"
 
     def build(self) -> tuple[Agent, Plant]:
         raise NotImplementedError
@@ -62,24 +90,36 @@ class Task:
 
 
 def register_task(cls: type[Task]) -> type[Task]:
-    """Class decorator adding a task to the registry under ``cls.name``."""
-    if not cls.name or cls.name in _REGISTRY:
+    """Add a task at run time under ``cls.name`` (class decorator); installed packages use the entry points."""
+    if not cls.name or cls.name in _REGISTERED or cls.name in _entry_points():
         raise ValueError(f"task name {cls.name!r} is empty or already registered")
-    _REGISTRY[cls.name] = cls
+    _REGISTERED[cls.name] = cls
     return cls
 
 
-def _load_models() -> None:
-    importlib.import_module("models")
+def _entry_points() -> dict[str, importlib.metadata.EntryPoint]:
+    return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
 def get_task(name: str) -> type[Task]:
-    _load_models()
-    if name not in _REGISTRY:
-        raise KeyError(f"unknown task {name!r}; tasks: {', '.join(sorted(_REGISTRY))}")
-    return _REGISTRY[name]
+    """The task class registered as ``name``.
+
+    Raises:
+        KeyError: no such task (the message lists the tasks).
+    """
+    if name in _REGISTERED:
+        return _REGISTERED[name]
+    points = _entry_points()
+    if name not in points:
+        names = sorted({*points, *_REGISTERED})
+        raise KeyError(f"unknown task '{name}'; tasks: {', '.join(names)}")
+    cls = points[name].load()
+    if not (isinstance(cls, type) and issubclass(cls, Task)) or cls.name != name:
+        raise TypeError(f"entry point '{name}' ({points[name].value}) is not a Task named '{name}'")
+    return cls
 
 
 def list_tasks() -> dict[str, str]:
-    _load_models()
-    return {name: cls.summary for name, cls in sorted(_REGISTRY.items())}
+    """``{name: summary}`` of every task, sorted by name."""
+    names = sorted({*_entry_points(), *_REGISTERED})
+    return {name: get_task(name).summary for name in names}

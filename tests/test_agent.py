@@ -76,7 +76,7 @@ def test_batch_equals_separate_runs_with_different_starts():
 
 @pytest.mark.parametrize("task", ["reach", "affordances"])
 def test_same_seed_same_run(task):
-    extra = {"noise_proprio": 0.5}
+    extra = {"proprio.noise_deg": 0.5}
     a = run(task, seed=3, **extra)
     b = run(task, seed=3, **extra)
     c = run(task, seed=4, **extra)
@@ -87,14 +87,14 @@ def test_same_seed_same_run(task):
 
 def test_checkpoint_resumes_bit_for_bit():
     """Run 30 steps, checkpoint agent and plant, run 20 more; a restored copy gives the same 20 steps."""
-    _, agent, plant = build("affordances", noise_proprio=0.5)
+    _, agent, plant = build("affordances", proprio={"noise_deg": 0.5})
     rollout(agent, plant, 30, seed=1, progress=False)
     buffer = io.BytesIO()
     torch.save({"agent": agent.state_dict(), "plant": plant.state_dict()}, buffer)
     rec_a = Recorder()
     rollout(agent, plant, 20, callbacks=[rec_a], progress=False, reset=False)
 
-    _, agent2, plant2 = build("affordances", noise_proprio=0.5)
+    _, agent2, plant2 = build("affordances", proprio={"noise_deg": 0.5})
     buffer.seek(0)
     state = torch.load(buffer, weights_only=False)
     agent2.load_state_dict(state["agent"])
@@ -187,15 +187,15 @@ def test_substeps_from_the_config_and_their_errors():
     from pcaif.runner import record_task
 
     _, one = record_task("reach", {"steps": 3})
-    job, two = record_task("reach", {"steps": 3, "substeps": 2})
+    job, two = record_task("reach", {"steps": 3, "integrator.substeps": 2})
     assert two["mu_x/arm"].shape == one["mu_x/arm"].shape
     assert not torch.allclose(two["mu_x/arm"][-1], one["mu_x/arm"][-1])  # the config reached the agent
-    with pytest.raises(ConfigError, match="substeps must be >= 1"):
-        resolve_config("reach", {"substeps": 0})
+    with pytest.raises(ConfigError, match="integrator.substeps must be an integer >= 1"):
+        resolve_config("reach", {"integrator.substeps": 0})
     with pytest.raises(ValueError, match="substeps must be an integer >= 1, got 1.5"):
         build("reach")[1].substeps = 1.5
     with pytest.raises(ConfigError, match="substeps: the agent of task 'tmaze' takes no Euler steps"):
-        record_task("tmaze", {"steps": 2, "substeps": 2})
+        record_task("tmaze", {"steps": 2, "integrator.substeps": 2})
 
 
 def test_per_agent_scene_checkpoint_loads_into_another_batch_size():

@@ -50,5 +50,5 @@ def test_default_task_is_affordances_and_logs_causes(tmp_path):
 def test_unknown_set_key_is_an_error_listing_valid_keys(tmp_path, capsys):
     assert main(["run", "reach", "--out", str(tmp_path), "--set", "nope=1"]) == 2
     err = capsys.readouterr().err
-    assert "unknown key(s) ['nope']" in err and "rho_deg" in err
+    assert "unknown key 'nope'" in err and "rho_deg" in err
     assert not (tmp_path / "metrics.json").exists()

@@ -59,12 +59,12 @@ def test_functional_update_follows_a_planned_path_as_eager():
     from pcaif.hierarchy import PosturePath
 
     with default_dtype("float64"):
-        agent, _ = get_task("reach_avoid")(resolve_config("reach_avoid", {"dtype": "float64", "plan_iters": 5})).build()
+        agent, _ = get_task("reach_avoid")(resolve_config("reach_avoid", {"dtype": "float64", "planner.iters": 5})).build()
     assert isinstance(agent.units["intrinsic"].dynamics, PosturePath)
     ie = agent.units["extrinsic"].prior_x.link.ie  # planning on a copy leaves the agent's kinematics in float64
     assert ie.log_lengths.dtype == ie.base.dtype == torch.float64
-    eager = trajectories("reach_avoid", 10, "eager", plan_iters=20)
-    func = trajectories("reach_avoid", 10, "functional", plan_iters=20)
+    eager = trajectories("reach_avoid", 10, "eager", planner={"iters": 20})
+    func = trajectories("reach_avoid", 10, "functional", planner={"iters": 20})
     for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
         assert_close(func[key], eager[key], TOL, msg=key)
 
@@ -73,12 +73,12 @@ def test_compiled_substeps_are_one_graph_and_follow_changes():
     """``substeps`` Euler steps run inside one compiled call; changing them afterwards takes effect."""
     torch._dynamo.reset()
     for substeps in (3, 2):
-        eager = trajectories("track", 8, "eager", substeps=substeps)
-        compiled = trajectories("track", 8, "compiled", substeps=substeps)
+        eager = trajectories("track", 8, "eager", integrator={"substeps": substeps})
+        compiled = trajectories("track", 8, "compiled", integrator={"substeps": substeps})
         for key in ("mu_x/arm", "action", "free_energy"):
             assert_close(compiled[key], eager[key], TOL, msg=f"{key} at {substeps} substeps")
     with default_dtype("float64"):
-        cfg = resolve_config("track", {"batch_size": 2, "dtype": "float64", "substeps": 3})
+        cfg = resolve_config("track", {"batch_size": 2, "dtype": "float64", "integrator.substeps": 3})
         agent, plant = build_job(get_task("track")(cfg))
         agent.compile_update()
         rollout(agent, plant, 2, progress=False)
@@ -96,7 +96,7 @@ def test_compiled_update_is_pure_and_follows_parameters():
     tensors, and a parameter changed in place (an optimiser's step) is read by the next call."""
     torch._dynamo.reset()
     with default_dtype("float64"):
-        cfg = resolve_config("kinematic_tree", {"batch_size": 2, "dtype": "float64", "obstacles": [], "substeps": 1})
+        cfg = resolve_config("kinematic_tree", {"batch_size": 2, "dtype": "float64", "obstacles": [], "integrator.substeps": 1})
         agent, plant = build_job(get_task("kinematic_tree")(cfg))
         ie = agent.units["extrinsic"].prior_x.link.ie
         ie.log_lengths = torch.nn.Parameter(ie.log_lengths.detach().clone())  # learnable
@@ -133,7 +133,7 @@ def test_traced_update_traces_again_for_new_shapes_and_settings():
     from pcaif.hierarchy import PosturePath
 
     with default_dtype("float64"):
-        cfg = resolve_config("reach_avoid", {"dtype": "float64", "plan_iters": 5, "substeps": 1})
+        cfg = resolve_config("reach_avoid", {"dtype": "float64", "planner.iters": 5, "integrator.substeps": 1})
         agent, plant = build_job(get_task("reach_avoid")(cfg))
         agent.compile_update(inductor=False)
         compiled = agent._compiled

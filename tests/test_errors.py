@@ -121,7 +121,7 @@ def test_missing_observation(mode):
 
 @pytest.mark.parametrize("mode", MODES)
 def test_diverging_dt_names_the_unit_and_leaves_agent_unchanged(mode):
-    agent, plant = reach_agent(mode, dt=50.0, dt_action=0.1)
+    agent, plant = reach_agent(mode, integrator={"dt": 50.0}, proprio={"dt_action": 0.1})
     obs = plant.reset(0)
     with pytest.raises(DivergenceError) as info:
         for _ in range(100):
@@ -133,15 +133,20 @@ def test_diverging_dt_names_the_unit_and_leaves_agent_unchanged(mode):
 
 
 def test_unknown_config_key_lists_valid_keys():
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['rho'\]; valid keys: steps, seed, .*rho_deg"):
+    with pytest.raises(ConfigError, match=r"unknown key 'rho'; valid keys: steps, seed, .*rho_deg"):
         resolve_config("reach", {"rho": 1.0})
+    # a nested key lists the valid keys of its own group
+    with pytest.raises(ConfigError, match=r"unknown key 'planner.iter'; valid keys under 'planner': enabled, .*iters"):
+        resolve_config("reach_avoid", {"planner.iter": 5})
+    with pytest.raises(ConfigError, match=r"'planner' is a group of settings \(enabled, .*\), got 3"):
+        resolve_config("reach_avoid", {"planner": 3})
 
 
 def test_bad_config_value_type_and_range():
-    with pytest.raises(ConfigError, match="rho_deg: expected float, got 'abc'"):
+    with pytest.raises(ConfigError, match="rho_deg: Value 'abc' of type 'str' could not be converted to Float"):
         resolve_config("reach", {"rho_deg": "abc"})
-    with pytest.raises(ConfigError, match="dt must be > 0"):
-        resolve_config("reach", {"dt": -1})
+    with pytest.raises(ConfigError, match="integrator.dt must be finite and > 0"):
+        resolve_config("reach", {"integrator.dt": -1})
     with pytest.raises(ConfigError, match="--set expects key=value"):
         parse_overrides(["dt"])
 
@@ -182,7 +187,7 @@ def test_unit_construction_errors():
 
 
 def test_config_list_elements_device_and_links_are_checked():
-    with pytest.raises(ConfigError, match=r"lengths\[1\]: expected float, got 'b'"):
+    with pytest.raises(ConfigError, match=r"lengths\[1\]: Value 'b' of type 'str' could not be converted to Float"):
         resolve_config("affordances", {"lengths": [1.0, "b", 2.0]})
     with pytest.raises(ConfigError, match=r"ball_start must have 2 entries"):
         resolve_config("affordances", {"ball_start": [1.0]})
@@ -190,27 +195,27 @@ def test_config_list_elements_device_and_links_are_checked():
         resolve_config("reach", {"device": "cdua"})
     with pytest.raises(ConfigError, match=r"targets\[0\].link: 9 is not a link of this 4-link body"):
         resolve_config("reach_avoid", {"targets": [{"name": "ball", "start": [1.0, 1.0], "link": 9}]})
-    with pytest.raises(ConfigError, match="pi_limits must be >= 0"):
-        resolve_config("random_reach", {"pi_limits": -1.0})
+    with pytest.raises(ConfigError, match="joint_limits.pi must be finite and >= 0"):
+        resolve_config("random_reach", {"joint_limits.pi": -1.0})
     with pytest.raises(ConfigError, match="target_box 400.0 is too large for this arm"):
         resolve_config("random_reach", {"mode": "moving", "target_box": 400.0})
-    with pytest.raises(ConfigError, match="pi_obstacles must be >= 0"):
-        resolve_config("reach_avoid", {"pi_obstacles": -1.0})
-    with pytest.raises(ConfigError, match="obstacle_orders must be 1 or 2"):
-        resolve_config("reach_avoid", {"obstacle_orders": 3})
-    with pytest.raises(ConfigError, match=r"obstacle_sources must be some of \['frames', 'angles'\]"):
-        resolve_config("reach_avoid", {"obstacle_sources": ["joints"]})
+    with pytest.raises(ConfigError, match="obstacle_constraint.pi must be finite and >= 0"):
+        resolve_config("reach_avoid", {"obstacle_constraint.pi": -1.0})
+    with pytest.raises(ConfigError, match="obstacle_constraint.orders must be 1 or 2"):
+        resolve_config("reach_avoid", {"obstacle_constraint.orders": 3})
+    with pytest.raises(ConfigError, match=r"obstacle_constraint.sources must be some of \['frames', 'angles'\]"):
+        resolve_config("reach_avoid", {"obstacle_constraint.sources": ["joints"]})
     two_targets = [{"name": "a", "start": [1.0, 1.0]}, {"name": "b", "start": [2.0, 1.0]}]
-    with pytest.raises(ConfigError, match="plan_path: plans a path to one target, got 2 targets"):
+    with pytest.raises(ConfigError, match="planner.enabled: plans a path to one target, got 2 targets"):
         resolve_config("reach_avoid", {"targets": two_targets})
-    with pytest.raises(ConfigError, match="plan_waypoints must be an integer >= 1, got 0"):
-        resolve_config("reach_avoid", {"plan_waypoints": 0})
-    with pytest.raises(ConfigError, match="plan_margin must be >= 0"):
-        resolve_config("reach_avoid", {"plan_margin": -5.0})
-    with pytest.raises(ConfigError, match="plan_speed"):
-        resolve_config("reach_avoid", {"plan_speed": 0.0})
-    with pytest.raises(ConfigError, match="pi_limits: this task already has a prior over the angles"):
-        get_task("keep_orientation")(resolve_config("keep_orientation", {"pi_limits": 1.0})).build()
+    with pytest.raises(ConfigError, match="planner.waypoints must be an integer >= 1, got 0"):
+        resolve_config("reach_avoid", {"planner.waypoints": 0})
+    with pytest.raises(ConfigError, match="planner.margin must be finite and >= 0"):
+        resolve_config("reach_avoid", {"planner.margin": -5.0})
+    with pytest.raises(ConfigError, match="planner.speed"):
+        resolve_config("reach_avoid", {"planner.speed": 0.0})
+    with pytest.raises(ConfigError, match="joint_limits.pi: this agent already has a prior over the angles"):
+        get_task("keep_orientation")(resolve_config("keep_orientation", {"joint_limits.pi": 1.0})).build()
 
 
 def test_missing_proprioception_for_the_action_map():

@@ -24,7 +24,6 @@ from __future__ import annotations
 import pytest
 import torch
 
-from pcaif.config import config_dir
 from pcaif.runner import resolve_config
 from pcaif.tasks import get_task, list_tasks
 from tests.common import run_task
@@ -80,7 +79,7 @@ def test_reach_avoid_obstacle_constraint_keeps_the_real_arm_out_of_the_square():
     """Without the planned path, the obstacle constraint (``pi_obstacles``) keeps the real arm off the
     square, where the repulsion alone lets it cross (clearance −34). It does not reach the ball: it rests on
     the square, so only the approach is checked: the hand ends nearer the ball than it started."""
-    job, data = run_task("reach_avoid", steps=200, plan_path=False, pi_obstacles=3.0, repulsion_gain=0.0)
+    job, data = run_task("reach_avoid", steps=200, planner={"enabled": False}, obstacle_constraint={"pi": 3.0}, repulsion={"gain": 0.0})
     metrics = job.metrics(data)
     assert metrics["min_clearance"] > 0, metrics
     dist = data["info/ends"][:, 0, -1] - data["info/ball"][:, 0]
@@ -130,7 +129,7 @@ def test_every_task_has_a_config_and_smoke_runs():
     tasks = list_tasks()
     assert {"reach", "track", "affordances"} <= set(tasks)
     for name in tasks:
-        assert (config_dir() / f"{name}.yaml").exists(), name
+        assert get_task(name).config_file().is_file(), name
         if get_task(name).trains:  # training jobs count epochs, not steps
             continue
         metrics = run_metrics(name, steps=3, batch_size=2)
@@ -162,7 +161,7 @@ def test_human_body_reaches_three_targets_without_touching_the_ball():
 
 def test_human_body_touches_the_ball_without_the_repulsion():
     """The ball's sweep does reach the body: without the repulsion it overlaps the spine."""
-    m = run_metrics("human_body", repulsion_gain=0.0)
+    m = run_metrics("human_body", repulsion={"gain": 0.0})
     assert m["min_clearance"] < 0, m
 
 

@@ -61,8 +61,6 @@ class LearnKinematicsConfig(TaskConfig):
     checkpoint_every: epochs between checkpoints; resume: a checkpoint to continue from.
     """
 
-    steps: int = 1  # unused: training is counted in epochs
-    dt: float = 0.2
     true_lengths: list[float] = dataclasses.field(default_factory=lambda: [100.0, 140.0, 180.0, 80.0])
     init_lengths: list[float] = dataclasses.field(default_factory=list)
     angle_offsets_deg: list[float] = dataclasses.field(default_factory=list)
@@ -84,8 +82,8 @@ class LearnKinematicsConfig(TaskConfig):
     checkpoint_every: int = 20
     resume: str = ""
 
-    def validate(self) -> None:
-        super().validate()
+    def check(self) -> None:
+        super().check()
         self.require_positive("samples", "epochs", "minibatch", "lr", "lr_weights", "pi_proprio", "pi_vision", "pi_extrinsic")
         if self.inference_steps < 0:
             raise ConfigError(f"inference_steps must be >= 0, got {self.inference_steps}")
@@ -158,7 +156,7 @@ def build_model(cfg: LearnKinematicsConfig, links: int, batch: int) -> tuple[Age
         extrinsic={"orders": 1, "likelihoods": {"vision": vision}},
         batch_size=batch,
     )
-    return Agent([unit_i, unit_e], dt=cfg.dt, substeps=cfg.substeps), ie
+    return Agent([unit_i, unit_e], dt=cfg.dt, substeps=cfg.integrator.substeps), ie
 
 
 def infer(agent: Agent, ie: PlanarIE, angles: torch.Tensor, positions: torch.Tensor, steps: int):

@@ -1,0 +1,40 @@
+"""Ready-made bodies: the proprioceptive pathway of a joint-angle arm and the IE-arm agent (Chapter 3)."""
+
+from .ie_arm import (
+    OBSTACLE_RADIUS,
+    AttractorSettings,
+    BodySettings,
+    IEArm,
+    IEArmSettings,
+    IELinkSettings,
+    JointLimitSettings,
+    ObstacleConstraintSettings,
+    PlannerSettings,
+    RepulsionSettings,
+    VisionSettings,
+    build_ie_arm,
+    ie_proprio,
+    scene_specs,
+)
+from .proprio import ProprioSettings, proprio_noise, proprio_pathway, select_self
+
+__all__ = [
+    "OBSTACLE_RADIUS",
+    "AttractorSettings",
+    "BodySettings",
+    "IEArm",
+    "IEArmSettings",
+    "IELinkSettings",
+    "JointLimitSettings",
+    "ObstacleConstraintSettings",
+    "PlannerSettings",
+    "ProprioSettings",
+    "RepulsionSettings",
+    "VisionSettings",
+    "build_ie_arm",
+    "ie_proprio",
+    "proprio_noise",
+    "proprio_pathway",
+    "scene_specs",
+    "select_self",
+]

@@ -1,0 +1,56 @@
+"""The proprioceptive pathway of a joint-angle body: likelihood, sensor and reflex arc (``eq:motor``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+
+from ..core import Likelihood, LinearActionMap, Precision, Sensor
+from ..core.settings import Settings
+
+__all__ = ["ProprioSettings", "proprio_noise", "proprio_pathway", "select_self"]
+
+
+@dataclasses.dataclass
+class ProprioSettings(Settings):
+    """Joint angles and velocities observed as two temporal orders, and the reflex arc that acts on them.
+
+    Attributes:
+        pi: precision of the joint-angle observation (radians⁻²).
+        pi_vel: precision of the joint-velocity observation; it damps the reflex arc.
+        dt_action: step of the action update ``a ← a − Δt_a (∂õ_p/∂a)ᵀ Π_p ε_p`` (``eq:motor``).
+        noise_deg: std of the plant's angle noise (degrees).
+    """
+
+    pi: float = 1.0
+    pi_vel: float = 0.5
+    dt_action: float = 2.0
+    noise_deg: float = 0.0
+
+    def check(self) -> None:
+        self.require_positive("pi", "pi_vel", "dt_action")
+        self.require_nonnegative("noise_deg")
+
+
+def select_self(x: torch.Tensor, v=None) -> torch.Tensor:
+    """``g_p``: the joint angles of the self (entity 0 of a ``(B, N, J)`` state, or a ``(B, J)`` state)."""
+    return x[:, 0] if x.dim() == 3 else x
+
+
+def proprio_pathway(settings: ProprioSettings, dt: float, unit: str, joints: int):
+    """``(likelihood, sensor, action map)`` of ``joints`` angles of ``unit`` observed with their velocities.
+
+    The reflex arc is velocity control: ``o_{t+1} = o_t + dt a`` and ``o' = a``, so ``∂õ_p/∂a = [dt, 1]``.
+    """
+    pi = torch.tensor([settings.pi, settings.pi_vel]).view(2, 1).expand(2, joints).clone()
+    likelihood = Likelihood(select_self, Precision(pi, name=f"{unit}/proprio"), linear=True)
+    sensor = Sensor(["joint_angles", "joint_velocities"], unit, "proprio", dt=dt)
+    action_map = LinearActionMap(unit, "proprio", joints, jacobian=[dt, 1.0])
+    return likelihood, sensor, action_map
+
+
+def proprio_noise(settings: ProprioSettings) -> dict[str, float]:
+    """The plant's noise of the joint angles (radians), as :class:`~pcaif.ArmWorld` takes it."""
+    return {"joint_angles": math.radians(settings.noise_deg)} if settings.noise_deg > 0 else {}

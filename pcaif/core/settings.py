@@ -1,0 +1,82 @@
+"""Typed settings: each component owns a small dataclass of its defaults and checks it.
+
+A :class:`Settings` dataclass may hold other settings as fields, so a task's config is a tree of its
+components' settings (:mod:`pcaif.config` merges YAML files and ``--set`` overrides into it).
+:meth:`Settings.validate` checks every node of the tree and names the offending field by its dotted path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+__all__ = ["ConfigError", "IntegratorSettings", "Settings"]
+
+
+class ConfigError(ValueError):
+    """A config key or value is not valid."""
+
+
+@dataclasses.dataclass
+class Settings:
+    """Base of every settings dataclass. Subclasses override :meth:`check` for their own fields."""
+
+    def check(self) -> None:
+        """Raise :class:`ConfigError` whose message starts with the offending field's name."""
+
+    def validate(self) -> None:
+        """:meth:`check` every nested settings field (errors prefixed with its name), then this one."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, Settings):
+                try:
+                    value.validate()
+                except ConfigError as err:
+                    raise ConfigError(f"{field.name}.{err}") from None
+        self.check()
+
+    def require_positive(self, *names: str) -> None:
+        """Raise unless every named field is finite and > 0."""
+        for name in names:
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ConfigError(f"{name} must be finite and > 0, got {value}")
+
+    def require_nonnegative(self, *names: str) -> None:
+        """Raise unless every named field is finite and >= 0."""
+        for name in names:
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ConfigError(f"{name} must be finite and >= 0, got {value}")
+
+    def require_length(self, length: int, *names: str) -> None:
+        """Raise unless every named list field has ``length`` entries."""
+        for name in names:
+            if len(getattr(self, name)) != length:
+                raise ConfigError(f"{name} must have {length} entries, got {getattr(self, name)}")
+
+    def require_at_least(self, minimum: int, *names: str) -> None:
+        """Raise unless every named field is an integer >= ``minimum``."""
+        for name in names:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+                raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+@dataclasses.dataclass
+class IntegratorSettings(Settings):
+    """How an :class:`~pcaif.Agent` integrates its beliefs (``eq:hidden_update``).
+
+    Attributes:
+        dt: belief update step, and the plant's time step.
+        substeps: Euler steps per plant step, each of ``dt / substeps``, for stiff models.
+
+    The action's step ``dt_action`` belongs to the reflex arc (:class:`pcaif.bodies.ProprioSettings`).
+    """
+
+    dt: float = 0.3
+    substeps: int = 1
+
+    def check(self) -> None:
+        self.require_positive("dt")
+        self.require_at_least(1, "substeps")
