@@ -160,5 +160,5 @@ def test_touches_the_targets_in_order_while_one_is_moved():
 
 
 def test_another_order_with_jitter_and_noise():
-    job, data = run(order=[3, 1, 2], steps=170, batch_size=4, start_jitter=20.0, noise_proprio=1.0, seed=1)
+    job, data = run(order=[3, 1, 2], steps=170, batch_size=4, start_jitter=20.0, proprio={"noise_deg": 1.0}, seed=1)
     assert job.metrics(data)["success"] == 1.0

@@ -28,7 +28,7 @@ def test_accuracy_of_a_seeded_run_meets_the_target():
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_accuracy_with_noise_and_jittered_objects(seed):
-    job, data = run(seed=seed, batch_size=4, start_jitter=20.0, noise_proprio=1.0, noise_visual=5.0)
+    job, data = run(seed=seed, batch_size=4, start_jitter=20.0, proprio={"noise_deg": 1.0}, noise_visual=5.0)
     assert job.metrics(data)["accuracy"] >= 0.9
 
 

@@ -111,11 +111,11 @@ def test_random_scenes_geometry():
     cfg = resolve_config("random_reach", {"mode": "avoid", "batch_size": 6, "obstacle_fraction": 0.25})
     (target,), (obstacle,) = random_scenes(cfg)
     goal, centre = torch.tensor(target["start"]), torch.tensor(obstacle["start"])
-    assert goal.shape == (6, 2) and bool((goal.norm(dim=-1) <= sum(cfg.lengths) + 1e-9).all())
-    hand0 = torch.tensor([0.0, sum(cfg.lengths)])  # init_deg [90, 0, 0, 0]: the arm points up
+    assert goal.shape == (6, 2) and bool((goal.norm(dim=-1) <= sum(cfg.body.lengths) + 1e-9).all())
+    hand0 = torch.tensor([0.0, sum(cfg.body.lengths)])  # init_deg [90, 0, 0, 0]: the arm points up
     torch.testing.assert_close(centre, hand0 + 0.25 * (goal - hand0))
     # redrawn where the obstacle would touch the upright start arm, the segment x = 0, 0 ≤ y ≤ 500
-    gap = torch.stack([centre[:, 0], centre[:, 1] - centre[:, 1].clamp(0, sum(cfg.lengths))], -1).norm(dim=-1)
+    gap = torch.stack([centre[:, 0], centre[:, 1] - centre[:, 1].clamp(0, sum(cfg.body.lengths))], -1).norm(dim=-1)
     assert bool((gap > cfg.obstacle_radius).all()), gap
     cfg = resolve_config("random_reach", {"mode": "moving", "batch_size": 4})
     (target,), _ = random_scenes(cfg)
