@@ -80,7 +80,11 @@ def th(arrays):
     return [torch.from_numpy(jax.device_get(a).copy()).reshape(a.shape[0], a.shape[-1]) for a in arrays]
 
 
-@pytest.mark.parametrize("case", range(len(CASES)))
+#: the first two cases run in the default tier, the rest with ``-m slow`` (each compiles pymdp's jitted step)
+FAST_CASES = 2
+
+
+@pytest.mark.parametrize("case", [pytest.param(i, marks=[pytest.mark.slow] if i >= FAST_CASES else []) for i in range(len(CASES))])
 def test_pymdp_parity(case):
     """Even cases give both libraries log-normalised ``C`` (``G = −neg_efe``), odd ones raw ``C`` (an offset)."""
     states, controls, outcomes, horizon = CASES[case]

@@ -26,6 +26,7 @@ def test_recovers_lengths_from_2000_noisy_samples(tmp_path):
     assert (tmp_path / "checkpoint.pt").exists() and any((tmp_path / "tb").iterdir())
 
 
+@pytest.mark.slow
 def test_full_weights_learn_encoder_offsets_that_lengths_cannot(tmp_path):
     """Joints read with offsets: only the full transformation fits; its lengths and predictions are right."""
     offsets = {"angle_offsets_deg": [10.0, -15.0, 20.0, 5.0]}

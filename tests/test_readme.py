@@ -20,3 +20,13 @@ def test_readme_example_prints_what_it_says():
     assert len(printed) == len(expected)
     for got, want in zip(printed, expected, strict=True):
         assert got.strip() == want
+
+
+def test_readme_task_table_is_generated_from_the_recorded_metrics():
+    """The README's task table is what ``benchmarks/task_table.py`` makes of ``benchmarks/results/``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("task_table", README.parent / "benchmarks" / "task_table.py")
+    table = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table)
+    assert table.readme_table(README.read_text()) == table.table()

@@ -58,23 +58,27 @@ def test_affordances_touches_then_tracks(seed):
     assert m["mean_hand_square_dist_last50"] < 20.0
 
 
+@pytest.mark.slow
 def test_random_reach_static_reaches_almost_every_target():
     metrics = run_metrics("random_reach", batch_size=10, steps=400)
     assert metrics["success_rate"] >= 0.98, metrics
     assert metrics["mean_steps_to_reach"] < 150, metrics  # the reference takes ~150–190
 
 
+@pytest.mark.slow
 def test_random_reach_moving_tracks_at_least_80_percent():
     """The issue asks ≥ 80 % (reference 10–25 %); seeds 0, 1, 2 give 95 %, 90 %, 90 %."""
     metrics = run_metrics("random_reach", mode="moving")
     assert metrics["success_rate"] >= 0.8 and metrics["final_error_median"] < 3.0, metrics
 
 
+@pytest.mark.slow
 def test_reach_avoid_reaches_the_ball_sooner_than_the_reference_without_the_obstacle():
     metrics = run_metrics("reach_avoid", obstacles=[])
     assert 0 <= metrics["steps_to_reach"] < 223 and metrics["final_error"] < 0.1, metrics
 
 
+@pytest.mark.slow
 def test_reach_avoid_obstacle_constraint_keeps_the_real_arm_out_of_the_square():
     """Without the planned path, the obstacle constraint (``pi_obstacles``) keeps the real arm off the
     square, where the repulsion alone lets it cross (clearance −34). It does not reach the ball: it rests on
@@ -86,6 +90,7 @@ def test_reach_avoid_obstacle_constraint_keeps_the_real_arm_out_of_the_square():
     assert float(dist[-1].norm()) < 0.5 * float(dist[0].norm()), metrics
 
 
+@pytest.mark.slow
 def test_reach_avoid_goes_round_the_square_and_reaches_sooner_than_the_reference():
     """The planned path of postures: within 20 of the ball before the reference's step 223, final error
     below 0.1, and no link ever touches the square (measured: step 66, 0.012, clearance 20.2)."""
@@ -94,6 +99,7 @@ def test_reach_avoid_goes_round_the_square_and_reaches_sooner_than_the_reference
     assert metrics["min_clearance"] > 0, metrics
 
 
+@pytest.mark.slow
 def test_random_reach_avoid_reaches_round_every_obstacle():
     """``avoid``: the issue asks ≥ 95 % (reference 80–90 %); 10 trials in 200 steps must all succeed (reach
     within 7.5 and never touch the obstacle). Seeds 0, 1, 2 with 20 trials in 600 steps: 100 % each."""
@@ -149,27 +155,32 @@ def test_deep_reach_is_sooner_and_closer_than_the_reference():
     assert 0 <= m["steps_to_reach"] < 628 and m["final_error"] < 5.0, m
 
 
+@pytest.mark.slow
 def test_kinematic_tree_reaches_four_targets_with_four_tips():
     m = run_metrics("kinematic_tree", steps=400)
     assert 0 <= m["steps_to_reach"] < 4608 and max(m["final_errors"]) < 15.0, m
 
 
+@pytest.mark.slow
 def test_human_body_reaches_three_targets_without_touching_the_ball():
     m = run_metrics("human_body")
     assert 0 <= m["steps_to_reach"] < 3225 and max(m["final_errors"]) < 15.0 and m["min_clearance"] > 0, m
 
 
+@pytest.mark.slow
 def test_human_body_touches_the_ball_without_the_repulsion():
     """The ball's sweep does reach the body: without the repulsion it overlaps the spine."""
     m = run_metrics("human_body", repulsion={"gain": 0.0})
     assert m["min_clearance"] < 0, m
 
 
+@pytest.mark.slow
 def test_keep_orientation_reaches_with_the_hand_level():
     m = run_metrics("keep_orientation")
     assert m["final_error"] < 5.0 and m["max_orientation_error_deg"] < 2.0, m
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["linear_motion", "circular_motion"])
 def test_hand_follows_the_path(task):
     m = run_metrics(task)
