@@ -10,7 +10,7 @@ from pcaif import Task
 from pcaif.bodies import IEArmSettings, build_ie_arm
 from pcaif.config import TaskConfig
 from pcaif.metrics import reach_metrics
-from pcaif.plotting import ie_arm_scene, save_figure, subplots
+from pcaif.plotting import Curve, Panel, ie_arm_scene, panel_figure
 from pcaif.rollout import section
 
 
@@ -71,16 +71,18 @@ class ReachTargetsTask(IEArmTask):
         return reach_metrics(self.arm_cfg, data, self.target_links)
 
     def plot(self, data, out_dir):
-        info = section(data, "info")
-        fig, ax = subplots(2, figsize=(7, 5))
-        for key, dist in self.distances(info["ends"], info).items():
-            ax[0].plot(dist[:, 0], label=key.removeprefix("dist_"))
-        ax[0].axhline(self.arm_cfg.reach_tolerance, color="k", lw=0.6, ls=":")
-        ax[0].set_ylabel("|link − target|")
-        ax[0].set_yscale("log")
-        ax[1].plot(data["term/extrinsic/prior_x"][:, 0], label="E extrinsic (IE link)")
-        ax[1].plot(data["term/extrinsic/dynamics"][:, 0], label="E extrinsic dynamics")
-        ax[1].set_xlabel("step")
-        for a in ax:
-            a.legend(fontsize=7)
-        return [save_figure(fig, out_dir, f"{self.name}.png")]
+        distances = self.distances(data["info/ends"], section(data, "info"))
+        energies = [
+            Curve("E extrinsic (IE link)", data["term/extrinsic/prior_x"][:, 0]),
+            Curve("E extrinsic dynamics", data["term/extrinsic/dynamics"][:, 0]),
+        ]
+        panels = [
+            Panel(
+                "|link − target|",
+                [Curve(k.removeprefix("dist_"), d[:, 0]) for k, d in distances.items()],
+                hlines=[self.arm_cfg.reach_tolerance],
+                log=True,
+            ),
+            Panel("energy", energies),
+        ]
+        return [panel_figure(out_dir, f"{self.name}.png", panels, figsize=(7, 5))]

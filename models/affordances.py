@@ -30,7 +30,7 @@ from pcaif import (
 )
 from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
 from ._common import ArmTask, ArmTaskConfig
@@ -161,38 +161,30 @@ class AffordancesTask(ArmTask):
         }
 
     def plot(self, data, out_dir):
-        info = section(data, "info")
+        info, causes, mu = section(data, "info"), data["mu_v/arm"][:, 0, 0], data["mu_x/arm"][:, 0, 0]  # (T, M), (T, N, J)
         dist = self._distances(info)
-        fig, ax = subplots(4, figsize=(7, 9))
-        ax[0].plot(dist["ball"][:, 0], label="|hand − ball|")
-        ax[0].plot(dist["square"][:, 0], label="|hand − square|")
-        ax[0].axhline(self.cfg.touch_radius, color="k", lw=0.6, ls=":")
-        ax[0].set_ylabel("distance")
-        causes = data["mu_v/arm"][:, 0, 0]  # (T, M)
-        for m, name in enumerate(OBJECTS):
-            ax[1].plot(causes[:, m], label=f"μ_v,{name}")
-        ax[1].set_ylabel("hidden causes")
-        mu = data["mu_x/arm"][:, 0, 0]  # (T, N, J)
-        for m, name in enumerate(OBJECTS):
-            ax[2].plot(torch.rad2deg(mu[:, m + 1, 0] - mu[:, 0, 0]), label=f"e_i,{name} (joint 1, deg)")
-        ax[2].set_ylabel("attractors")
-        ax[3].plot(info["touch_ball"][:, 0, 0], label="o_t")
-        ax[3].plot(data["mu_x/touch"][:, 0, 0, 0], "--", label="μ_t")
-        ax[3].set_ylabel("touch")
-        ax[3].set_xlabel("step")
-        for a in ax:
-            a.legend(loc="best", fontsize=7)
-        return [save_figure(fig, out_dir, "affordances.png")]
+        panels = [
+            Panel(
+                "distance",
+                [Curve("|hand − ball|", dist["ball"][:, 0]), Curve("|hand − square|", dist["square"][:, 0])],
+                hlines=[self.cfg.touch_radius],
+            ),
+            Panel("hidden causes", [Curve(f"μ_v,{name}", causes[:, m]) for m, name in enumerate(OBJECTS)]),
+            Panel(
+                "attractors",
+                [
+                    Curve(f"e_i,{name} (joint 1, deg)", torch.rad2deg(mu[:, m + 1, 0] - mu[:, 0, 0]))
+                    for m, name in enumerate(OBJECTS)
+                ],
+            ),
+            Panel("touch", [Curve("o_t", info["touch_ball"][:, 0, 0]), Curve("μ_t", data["mu_x/touch"][:, 0, 0, 0], "--")]),
+        ]
+        return [panel_figure(out_dir, "affordances.png", panels, figsize=(7, 9))]
 
     def scene(self, data, t):
-        lengths = torch.tensor(self.cfg.lengths)
-        mu = data["mu_x/arm"][t, 0, 0]  # (N, J)
-        arms = [(data["info/joints"][t, 0], {"color": "tab:blue", "lw": 2})]
-        for e, colour in ((0, "tab:cyan"), (1, "tab:red"), (2, "tab:gray")):
-            arms.append((planar_forward_kinematics(mu[e], lengths), {"color": colour, "linestyle": "--", "lw": 0.8}))
         r = self.cfg.touch_radius / 2
         objects = [(data["info/ball"][t, 0], "ball", r, "tab:red"), (data["info/square"][t, 0], "square", r, "tab:gray")]
-        return {"arms": arms, "objects": objects, "text": f"t={t}"}
+        return joint_arm_scene(data, t, self.cfg.lengths, entities=3, objects=objects)
 
 
 def cause_prior_from_touch(cfg: AffordancesConfig):

@@ -33,7 +33,7 @@ from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit
 from pcaif.plants.base import Observation
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
 from ._common import ArmTaskConfig
@@ -222,43 +222,33 @@ class DynamicInferenceTask(Task):
 
     # ------------------------------------------------------------------ plots
     def plot(self, data, out_dir):
-        info = section(data, "info")
-        deg = torch.rad2deg
-        fig, ax = subplots(3, figsize=(7, 8))
-        ax[0].plot(deg(info["joint_angles"][:, 0, 0]), label="θ (hand)")
+        info, deg, causes = section(data, "info"), torch.rad2deg, data["mu_v/arm"][:, 0, 0]  # causes (T, M)
+        angles = [Curve("θ (hand)", deg(info["joint_angles"][:, 0, 0]))]
         for m, name in enumerate(OBJECTS):
-            polar = torch.atan2(info[name][:, 0, 1], info[name][:, 0, 0])
-            ax[0].plot(deg(polar), label=f"φ {name}")
-            ax[0].plot(deg(data["mu_x/arm"][:, 0, 0, m + 1, 0]), ":", label=f"μ {name}")
-        ax[0].set_ylabel("angle (deg)")
-        causes = data["mu_v/arm"][:, 0, 0]  # (T, M)
-        for m, name in enumerate(OBJECTS):
-            ax[1].plot(causes[:, m], label=f"v {name}")
-        ax[1].plot(info["followed"][:, 0, 0], "k:", lw=0.8, label="followed (0 ball, 1 square)")
-        ax[1].set_ylabel("hidden causes")
-        self._plot_windows(ax[2], data)
-        ax[2].set_xlabel("step")
-        for a in ax:
-            a.legend(loc="best", fontsize=7)
-        return [save_figure(fig, out_dir, "dynamic_inference.png")]
-
-    def _plot_windows(self, ax, data) -> None:
+            angles += [
+                Curve(f"φ {name}", deg(torch.atan2(info[name][:, 0, 1], info[name][:, 0, 0]))),
+                Curve(f"μ {name}", deg(data["mu_x/arm"][:, 0, 0, m + 1, 0]), ":"),
+            ]
         w = self.windows(data)
-        t_len = self.cfg.window
-        ends = [(i + 2) * t_len - 1 for i in range(w["probs"].shape[0])]
-        for m, name in enumerate(OBJECTS):
-            ax.plot(ends, w["probs"][:, 0, m], "o-", ms=3, label=f"v {name} at window end")
-        ax.plot(ends, w["truth"][:, 0], "kx", label="true object")
-        ax.set_ylabel("per window")
+        ends = [(i + 2) * self.cfg.window - 1 for i in range(w["probs"].shape[0])]
+        windows = [
+            Curve(f"v {name} at window end", w["probs"][:, 0, m], "o-", x=ends, options={"ms": 3})
+            for m, name in enumerate(OBJECTS)
+        ]
+        panels = [
+            Panel("angle (deg)", angles),
+            Panel(
+                "hidden causes",
+                [Curve(f"v {name}", causes[:, m]) for m, name in enumerate(OBJECTS)]
+                + [Curve("followed (0 ball, 1 square)", info["followed"][:, 0, 0], "k:", options={"lw": 0.8})],
+            ),
+            Panel("per window", windows + [Curve("true object", w["truth"][:, 0], "kx", x=ends)]),
+        ]
+        return [panel_figure(out_dir, "dynamic_inference.png", panels, figsize=(7, 8))]
 
     def scene(self, data, t):
-        from pcaif import planar_forward_kinematics
-
-        lengths = torch.tensor([self.cfg.length])
-        mu = data["mu_x/arm"][t, 0, 0]  # (N, 1)
-        arms = [(data["info/joints"][t, 0], {"color": "tab:blue", "lw": 2})]
-        for e, colour in ((0, "tab:cyan"), (1, "tab:red"), (2, "tab:gray")):
-            arms.append((planar_forward_kinematics(mu[e], lengths), {"color": colour, "linestyle": "--", "lw": 0.8}))
         objects = [(data["info/ball"][t, 0], "ball", 10.0, "tab:red"), (data["info/square"][t, 0], "square", 10.0, "tab:gray")]
         v = data["mu_v/arm"][t, 0, 0]
-        return {"arms": arms, "objects": objects, "text": f"t={t} v=({float(v[0]):.2f}, {float(v[1]):.2f})"}
+        return joint_arm_scene(
+            data, t, [self.cfg.length], entities=3, objects=objects, text=f"t={t} v=({float(v[0]):.2f}, {float(v[1]):.2f})"
+        )

@@ -15,7 +15,7 @@ import torch
 
 from pcaif import Precision, Prior
 from pcaif.hierarchy import OrientationHold
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, panel_figure
 
 from ._ie import IEArmConfig, ReachTargetsTask
 
@@ -65,12 +65,9 @@ class KeepOrientationTask(ReachTargetsTask):
         return out
 
     def plot(self, data, out_dir):
-        paths = super().plot(data, out_dir)
-        fig, ax = subplots(1, figsize=(7, 3))
-        ax.plot(hand_orientation_error_deg(data, self.cfg.hand_orientation())[:, 0])
-        ax.set_xlabel("step")
-        ax.set_ylabel("|hand orientation error| (deg)")
-        return paths + [save_figure(fig, out_dir, "keep_orientation_angle.png")]
+        error = hand_orientation_error_deg(data, self.cfg.hand_orientation())[:, 0]
+        panel = Panel("|hand orientation error| (deg)", [Curve("", error)])
+        return super().plot(data, out_dir) + [panel_figure(out_dir, "keep_orientation_angle.png", [panel], figsize=(7, 3))]
 
 
 __all__ = ["KeepOrientationConfig", "KeepOrientationTask", "hand_orientation_error_deg"]

@@ -21,7 +21,7 @@ import torch
 from pcaif.config import ConfigError
 from pcaif.hierarchy import CircleAttractor, LineAttractor
 from pcaif.kinematics import tree_forward_kinematics
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, panel_figure
 
 from ._ie import IEArmConfig, IEArmTask
 
@@ -119,15 +119,15 @@ class PathMotionTask(IEArmTask):
         return out
 
     def plot(self, data, out_dir):
-        hand = data["info/ends"][:, 0, -1].double()
-        fig, ax = subplots(2, figsize=(7, 5))
-        ax[0].plot(self.cfg.path_error(hand))
-        ax[0].set_ylabel("|hand − path|")
-        ax[1].plot(data["term/extrinsic/dynamics"][:, 0], label="E extrinsic dynamics")
-        ax[1].plot(data["term/extrinsic/prior_x"][:, 0], label="E extrinsic (IE link)")
-        ax[1].set_xlabel("step")
-        ax[1].legend(fontsize=7)
-        return [save_figure(fig, out_dir, f"{self.name}.png")]
+        energies = [
+            Curve("E extrinsic dynamics", data["term/extrinsic/dynamics"][:, 0]),
+            Curve("E extrinsic (IE link)", data["term/extrinsic/prior_x"][:, 0]),
+        ]
+        panels = [
+            Panel("|hand − path|", [Curve("", self.cfg.path_error(data["info/ends"][:, 0, -1].double()))]),
+            Panel("energy", energies),
+        ]
+        return [panel_figure(out_dir, f"{self.name}.png", panels, figsize=(7, 5))]
 
 
 class LinearMotionTask(PathMotionTask):

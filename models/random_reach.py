@@ -26,7 +26,7 @@ import torch
 from pcaif.config import ConfigError
 from pcaif.kinematics import tree_forward_kinematics
 from pcaif.metrics import first_step_within, obstacle_clearance, segment_clearance
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, panel_figure
 
 from ._ie import IEArmConfig, IEArmTask
 
@@ -151,14 +151,10 @@ class RandomReachTask(IEArmTask):
         return out
 
     def plot(self, data, out_dir):
-        dist = (data["info/ends"][:, :, -1] - data["info/target"]).norm(dim=-1)
-        fig, ax = subplots(1, figsize=(7, 3.5))
-        ax.plot(dist, lw=0.7)
-        ax.axhline(self.cfg.success_tolerance, color="k", lw=0.6, ls=":")
-        ax.set_yscale("log")
-        ax.set_xlabel("step")
-        ax.set_ylabel("|hand − target| (every trial)")
-        return [save_figure(fig, out_dir, "random_reach.png")]
+        dist = (data["info/ends"][:, :, -1] - data["info/target"]).norm(dim=-1)  # (T, B)
+        curves = [Curve("", dist[:, b], options={"lw": 0.7}) for b in range(dist.shape[1])]
+        panels = [Panel("|hand − target| (every trial)", curves, hlines=[self.cfg.success_tolerance], log=True)]
+        return [panel_figure(out_dir, "random_reach.png", panels, figsize=(7, 3.5))]
 
 
 __all__ = ["RandomReachConfig", "RandomReachTask", "random_scenes"]

@@ -10,7 +10,7 @@ import torch
 from pcaif import Agent, ArmWorld, Attractor, Precision, SensorMap, Task, Unit
 from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.metrics import first_step_within
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, panel_figure
 from pcaif.rollout import GradientRecorder
 
 from ._common import ArmTaskConfig
@@ -55,7 +55,12 @@ class ReachTask(Task):
         )
         agent = Agent([unit], dt=cfg.dt, sensors=SensorMap([sensor]), action_map=action_map, dt_action=cfg.proprio.dt_action)
         plant = ArmWorld(
-            [LENGTH], [cfg.arm_init_deg], dt=cfg.dt, noise=proprio_noise(cfg.proprio), batch_size=cfg.batch_size, device=cfg.device
+            [LENGTH],
+            [cfg.arm_init_deg],
+            dt=cfg.dt,
+            noise=proprio_noise(cfg.proprio),
+            batch_size=cfg.batch_size,
+            device=cfg.device,
         )
         return agent, plant
 
@@ -74,26 +79,30 @@ class ReachTask(Task):
         return {"final_error_deg": float(err[-1].mean()), "steps_to_1deg": int(first.max()) if (first >= 0).all() else -1}
 
     def plot(self, data, out_dir):
-        deg = torch.rad2deg
-        mu = data["mu_x/arm"][:, 0]  # (T, K, 1)
-        fig, ax = subplots(3)
-        ax[0].plot(deg(data["info/joint_angles"][:, 0, 0]), label="x (real)")
-        ax[0].plot(deg(mu[:, 0, 0]), "--", label="μ_x")
-        ax[0].axhline(self.cfg.rho_deg, color="r", lw=0.8, label="ρ")
-        ax[0].set_ylabel("angle (deg)")
-        ax[1].plot(deg(mu[:, 1, 0]), label="μ_x'")
-        ax[1].plot(deg(torch.diff(mu[:, 0, 0], prepend=mu[:1, 0, 0]) / self.cfg.dt), "--", label="dμ_x/dt")
-        ax[1].set_ylabel("deg / time")
-        # the components of the update (fig:example_reaching b, bottom)
-        ax[2].plot(deg(mu[:, 1, 0]), label="μ_x'")
-        ax[2].plot(deg(data["grad/arm/arm/lik_proprio"][:, 0, 0, 0]), label="∂g ᵀ Π_o ε_o (0th order)")
-        ax[2].plot(deg(data["grad/arm/arm/dynamics"][:, 0, 0, 0]), label="∂f ᵀ Π_x ε_x (0th order)")
-        ax[2].plot(deg(data["grad/arm/arm/dynamics"][:, 0, 1, 0]), label="−Π_x ε_x (1st order)")
-        ax[2].set_ylabel("deg / time")
-        ax[2].set_xlabel("step")
-        for a in ax:
-            a.legend(loc="best", fontsize=7)
-        return [save_figure(fig, out_dir, "reach.png")]
+        deg, mu = torch.rad2deg, data["mu_x/arm"][:, 0]  # (T, K, 1)
+        grad = lambda term, order: deg(data[f"grad/arm/arm/{term}"][:, 0, order, 0])  # noqa: E731
+        velocity = Curve("μ_x'", deg(mu[:, 1, 0]))
+        panels = [
+            Panel(
+                "angle (deg)",
+                [Curve("x (real)", deg(data["info/joint_angles"][:, 0, 0])), Curve("μ_x", deg(mu[:, 0, 0]), "--")],
+                hlines=[self.cfg.rho_deg],
+            ),
+            Panel(
+                "deg / time", [velocity, Curve("dμ_x/dt", deg(torch.diff(mu[:, 0, 0], prepend=mu[:1, 0, 0]) / self.cfg.dt), "--")]
+            ),
+            # the components of the update (fig:example_reaching b, bottom)
+            Panel(
+                "deg / time",
+                [
+                    velocity,
+                    Curve("∂g ᵀ Π_o ε_o (0th order)", grad("lik_proprio", 0)),
+                    Curve("∂f ᵀ Π_x ε_x (0th order)", grad("dynamics", 0)),
+                    Curve("−Π_x ε_x (1st order)", grad("dynamics", 1)),
+                ],
+            ),
+        ]
+        return [panel_figure(out_dir, "reach.png", panels)]
 
     def scene(self, data, t):
         from pcaif import planar_forward_kinematics

@@ -46,14 +46,13 @@ from pcaif import (
     Sensor,
     SensorMap,
     Unit,
-    planar_forward_kinematics,
 )
 from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
 from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, predicted_outcomes
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, with_stay
 from pcaif.plants.base import Observation
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
 from ._common import ArmTask, ArmTaskConfig
@@ -359,29 +358,23 @@ class SequenceTask(ArmTask):
 
     # ------------------------------------------------------------------ plots
     def plot(self, data, out_dir):
-        info = section(data, "info")
-        fig, ax = subplots(3, figsize=(7, 8))
-        for k in TARGETS:
-            ax[0].plot((info["hand"][:, 0] - info[k][:, 0]).norm(dim=-1), label=f"|hand − {k}|")
-        ax[0].axhline(self.cfg.touch_radius, color="k", lw=0.6, ls=":")
-        ax[0].axvline(self.cfg.move_step, color="tab:gray", lw=0.6, ls="--", label=f"t{self.cfg.move_target} moved")
-        ax[0].set_ylabel("distance")
-        for m, name in enumerate(("stay", *TARGETS)):
-            ax[1].plot(data["mu_v/arm"][:, 0, 0, m], label=f"v {name}")
-        ax[1].set_ylabel("hidden causes")
-        ax[2].plot(info["contact"][:, 0, 0], label="contact (0 none)")
-        ax[2].set_ylabel("contact")
-        ax[2].set_xlabel("step")
-        for a in ax:
-            a.legend(loc="best", fontsize=7)
-        return [save_figure(fig, out_dir, "sequence.png")]
+        info, cfg = section(data, "info"), self.cfg
+        panels = [
+            Panel(
+                "distance",
+                [Curve(f"|hand − {k}|", (info["hand"][:, 0] - info[k][:, 0]).norm(dim=-1)) for k in TARGETS],
+                hlines=[cfg.touch_radius],
+                vlines=[(cfg.move_step, f"t{cfg.move_target} moved")],
+            ),
+            Panel(
+                "hidden causes", [Curve(f"v {name}", data["mu_v/arm"][:, 0, 0, m]) for m, name in enumerate(("stay", *TARGETS))]
+            ),
+            Panel("contact", [Curve("contact (0 none)", info["contact"][:, 0, 0])]),
+        ]
+        return [panel_figure(out_dir, "sequence.png", panels, figsize=(7, 8))]
 
     def scene(self, data, t):
-        lengths = torch.tensor(self.cfg.lengths)
-        mu = data["mu_x/arm"][t, 0, 0]  # (N, J)
-        arms = [(data["info/joints"][t, 0], {"color": "tab:blue", "lw": 2})]
-        arms.append((planar_forward_kinematics(mu[0], lengths), {"color": "tab:cyan", "linestyle": "--", "lw": 0.8}))
         colours = ("tab:red", "tab:green", "tab:orange")
         objects = [(data[f"info/{k}"][t, 0], "ball", self.cfg.touch_radius / 2, c) for k, c in zip(TARGETS, colours, strict=True)]
-        goal = int(data["mu_v/arm"][t, 0, 0].argmax())
-        return {"arms": arms, "objects": objects, "text": f"t={t} goal={('stay', *TARGETS)[goal]}"}
+        goal = ("stay", *TARGETS)[int(data["mu_v/arm"][t, 0, 0].argmax())]
+        return joint_arm_scene(data, t, self.cfg.lengths, objects=objects, text=f"t={t} goal={goal}")

@@ -10,7 +10,7 @@ import torch
 from pcaif import Agent, ArmWorld, Attractor, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit
 from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, panel_figure
 from pcaif.rollout import section
 
 from ._common import ArmTaskConfig
@@ -115,23 +115,24 @@ class TrackTask(Task):
         }
 
     def plot(self, data, out_dir):
-        deg = torch.rad2deg
-        fig, ax = subplots(3)
-        ax[0].plot(deg(data["info/joint_angles"][:, 0, 0]), label="x (real)")
-        ax[0].plot(deg(data["mu_x/arm"][:, 0, 0, 0]), "--", label="μ_x")
-        ax[0].plot(deg(data["info/target_angle"][:, 0, 0]), label="v (target)")
-        ax[0].plot(deg(data["mu_v/arm"][:, 0, 0, 0]), ":", label="μ_v")
-        ax[0].set_ylabel("angle (deg)")
-        ax[1].plot(deg(data["mu_x/arm"][:, 0, 1, 0]), label="μ_x'")
-        if data["mu_v/arm"].shape[2] > 1:
-            ax[1].plot(deg(data["mu_v/arm"][:, 0, 1, 0]), "--", label="μ_v'")
-        ax[1].set_ylabel("deg / time")
-        ax[2].plot(self._lag_deg(section(data, "info"))[:, 0], label="|target − arm|")
-        ax[2].set_ylabel("lag (deg)")
-        ax[2].set_xlabel("step")
-        for a in ax:
-            a.legend(loc="best", fontsize=7)
-        return [save_figure(fig, out_dir, "track.png")]
+        deg, mu_x, mu_v = torch.rad2deg, data["mu_x/arm"][:, 0], data["mu_v/arm"][:, 0]  # (T, K, 1), (T, Kv, 1)
+        velocities = [Curve("μ_x'", deg(mu_x[:, 1, 0]))] + (
+            [Curve("μ_v'", deg(mu_v[:, 1, 0]), "--")] if mu_v.shape[1] > 1 else []
+        )
+        panels = [
+            Panel(
+                "angle (deg)",
+                [
+                    Curve("x (real)", deg(data["info/joint_angles"][:, 0, 0])),
+                    Curve("μ_x", deg(mu_x[:, 0, 0]), "--"),
+                    Curve("v (target)", deg(data["info/target_angle"][:, 0, 0])),
+                    Curve("μ_v", deg(mu_v[:, 0, 0]), ":"),
+                ],
+            ),
+            Panel("deg / time", velocities),
+            Panel("lag (deg)", [Curve("|target − arm|", self._lag_deg(section(data, "info"))[:, 0])]),
+        ]
+        return [panel_figure(out_dir, "track.png", panels)]
 
     def scene(self, data, t):
         return {

@@ -25,7 +25,7 @@ from pcaif.bodies import AttractorSettings, IELinkSettings, ProprioSettings, ie_
 from pcaif.config import ConfigError
 from pcaif.hierarchy import LinkAttractor, PlanarIE, SumDynamics, ie_units
 from pcaif.kinematics import BodySpec
-from pcaif.plotting import save_figure, subplots
+from pcaif.plotting import Curve, Panel, panel_figure
 
 from ._common import ArmTaskConfig
 
@@ -130,7 +130,12 @@ def build_member(cfg: TwoAgentsConfig, prefix: str, own, own_abs_deg, other, oth
     proprio.g = lambda x, v, n=n: x[:, 0, :n]
     sensors = SensorMap([proprio_sensor, Sensor("ends", names[1], "vision", scale=1 / scale)])
     return Agent(
-        [unit_i, unit_e], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.proprio.dt_action, substeps=cfg.integrator.substeps
+        [unit_i, unit_e],
+        dt=cfg.dt,
+        sensors=sensors,
+        action_map=action_map,
+        dt_action=cfg.proprio.dt_action,
+        substeps=cfg.integrator.substeps,
     )
 
 
@@ -229,12 +234,8 @@ class TwoAgentsTask(Task):
 
     def plot(self, data, out_dir):
         dist_a, dist_b = self._distances(data["info/ends"][:, 0])
-        fig, ax = subplots(1, figsize=(7, 3.5))
-        ax.plot(dist_a, label="a: |hand − b's elbow|")
-        ax.plot(dist_b, label="b: |hand − a's hand|")
-        ax.set_xlabel("step")
-        ax.legend(fontsize=7)
-        return [save_figure(fig, out_dir, "two_agents.png")]
+        panel = Panel("distance", [Curve("a: |hand − b's elbow|", dist_a), Curve("b: |hand − a's hand|", dist_b)])
+        return [panel_figure(out_dir, "two_agents.png", [panel], figsize=(7, 3.5))]
 
 
 __all__ = ["AgentGroup", "TwoAgentsConfig", "TwoAgentsTask", "build_member", "forest"]

@@ -472,7 +472,12 @@ def build_ie_arm(
     if names:  # hidden causes: the objects' positions, seen by vision
         starts = starts[0] if starts.shape[0] == 1 else starts
         extrinsic["likelihoods"]["objects"] = objects
-        extrinsic |= {"cause_shape": (len(names), 2), "cause_orders": 2, "cause_rate": arm.vision.cause_rate, "init_cause": starts}
+        extrinsic |= {
+            "cause_shape": (len(names), 2),
+            "cause_orders": 2,
+            "cause_rate": arm.vision.cause_rate,
+            "init_cause": starts,
+        }
         sensors.append(Sensor(names, "extrinsic", "objects", orders=2, dt=dt, scale=1 / scale, stack=True))
     follow = {}
     if plan is not None:
