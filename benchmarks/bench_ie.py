@@ -21,7 +21,7 @@ import argparse
 import torch
 from _timing import time_rollout, time_step, time_update
 
-from models._ie import build_ie_arm
+from pcaif.bodies import build_ie_arm
 from pcaif.runner import resolve_config
 
 TASKS = {4: "reach_avoid", 8: "deep_reach", 23: "human_body", 28: "kinematic_tree"}
@@ -38,7 +38,7 @@ def measure(links: int, batch: int, steps: int, compiled: bool, substeps: int) -
     stable = {"ie.pi_extrinsic": 0.75} if substeps == 1 else {}  # the tasks' stiffer Π_e need their substeps
     cfg = resolve_config(TASKS[links], {"batch_size": batch, "obstacles": [], "integrator.substeps": substeps, **stable})
     assert len(cfg.body.spec()) == links
-    agent, plant, _ = build_ie_arm(cfg)
+    agent, plant, _ = build_ie_arm(cfg, cfg.integrator, batch_size=cfg.batch_size, seed=cfg.seed)
     ms, compile_s = time_rollout(agent, plant, steps, compiled)
     return ms, time_step(agent, plant, steps), time_update(agent, plant, steps), compile_s, agent.substeps
 
