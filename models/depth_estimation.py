@@ -38,21 +38,17 @@ import dataclasses
 import math
 
 import torch
-from torch import nn
 
 from pcaif import Agent, Likelihood, Precision, Sensor, SensorMap, Task, Unit
 from pcaif.bodies import proprio_noise, proprio_pathway
+from pcaif.bodies.eyes import COORDINATES, Fixation, TargetImages, cause_of, head_point
 from pcaif.config import ConfigError
-from pcaif.core.errors import check_tensor
 from pcaif.hierarchy import PerspectiveProjection
 from pcaif.metrics import first_step_within
-from pcaif.plants.base import Observation, add_noise
+from pcaif.plants.eyes import BinocularEyes
 from pcaif.plotting import save_figure
 
 from ._common import ArmTaskConfig
-
-COORDINATES = ("depth", "inverse_depth")
-MIN_INVERSE_DEPTH = 1e-3  #: ``1/depth`` is clamped here (model units): the model's farthest point
 
 
 @dataclasses.dataclass
@@ -143,108 +139,6 @@ def draw_targets(cfg: DepthEstimationConfig) -> torch.Tensor:
     depth = lo + u[:, 0] * (hi - lo)
     azimuth = math.radians(cfg.azimuth_deg) * (2 * u[:, 1] - 1)
     return torch.stack([depth * torch.tan(azimuth), depth], dim=-1)
-
-
-class BinocularEyes:
-    """Generative process: ``θ_{t+1} = clip(θ_t + Δt a_t, ±limit)`` for every eye, one static target per batch element.
-
-    Observations: ``joint_angles`` and ``joint_velocities`` ``(B, N)`` (the gaze angles, radians, and
-    their velocities), ``image`` ``(B, N)`` (the target's projection in every eye). ``info`` holds the
-    same without noise, plus ``target`` ``(B, 2)``. An eye turned so far that the target is behind it
-    raises ``ValueError`` (its image is undefined).
-
-    Args:
-        projection: the eyes (positions, focal length).
-        targets: ``(B, 2)`` head-frame targets.
-        init_angles_deg: ``(N,)`` initial gaze angles; limit_deg: the eyes turn within ``±limit_deg``.
-        dt: time between steps. noise: ``{observation key: std}``.
-    """
-
-    def __init__(self, projection, targets, init_angles_deg, *, limit_deg: float, dt: float, noise=None, device=None):
-        self.projection = projection.to(device)
-        self.targets = torch.as_tensor(targets, dtype=torch.get_default_dtype(), device=device)
-        self.batch_size = self.targets.shape[0]
-        check_tensor("eyes: targets", self.targets, (self.batch_size, 2))
-        self.init = torch.deg2rad(torch.as_tensor(init_angles_deg, dtype=self.targets.dtype, device=device))
-        self.limit, self.dt = math.radians(limit_deg), dt
-        self.noise = dict(noise or {})
-        self.generator = torch.Generator(device=self.targets.device)
-        self.reset(0)
-
-    def reset(self, seed: int | None = None) -> Observation:
-        if seed is not None:
-            self.generator.manual_seed(seed)
-        self.angles = self.init.expand(self.batch_size, self.projection.num_eyes).clone()
-        self.velocities = torch.zeros_like(self.angles)
-        return self.observe()[0]
-
-    def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]:
-        if action is None:
-            action = torch.zeros_like(self.angles)
-        check_tensor("eyes action", action, tuple(self.angles.shape))
-        new = (self.angles + self.dt * action.to(self.angles)).clamp(-self.limit, self.limit)
-        self.velocities = (new - self.angles) / self.dt
-        self.angles = new
-        return self.observe()
-
-    def observe(self) -> tuple[Observation, Observation]:
-        try:
-            image = self.projection(self.angles, self.targets)  # (B, N)
-        except ValueError as err:
-            raise ValueError(f"eyes: the target left the field of view ({err}); the eye loop is unstable") from None
-        info: Observation = {
-            "joint_angles": self.angles,
-            "joint_velocities": self.velocities,
-            "image": image,
-            "target": self.targets,
-        }
-        obs = add_noise(info, self.noise, self.generator, "eyes")
-        self.last_observation = obs
-        return obs, info
-
-    def state_dict(self) -> dict:
-        state = {"angles": self.angles.clone(), "velocities": self.velocities.clone(), "generator": self.generator.get_state()}
-        state["last_observation"] = {k: v.clone() for k, v in self.last_observation.items()}
-        return state
-
-    def load_state_dict(self, state: dict) -> None:
-        self.angles, self.velocities = state["angles"].clone(), state["velocities"].clone()
-        self.generator.set_state(state["generator"])
-        self.last_observation = {k: v.clone() for k, v in state["last_observation"].items()}
-
-
-def head_point(v: torch.Tensor, coordinates: str) -> torch.Tensor:
-    """The believed target in the head frame ``(…, 2)`` from the cause: ``(x, depth)`` as it is, or ``(x, 1/depth)``."""
-    if coordinates == "depth":
-        return v
-    return torch.stack([v[..., 0], 1 / v[..., 1].clamp_min(MIN_INVERSE_DEPTH)], dim=-1)
-
-
-def cause_of(point: torch.Tensor, coordinates: str) -> torch.Tensor:
-    """The inverse of :func:`head_point`."""
-    return point if coordinates == "depth" else torch.stack([point[..., 0], 1 / point[..., 1]], dim=-1)
-
-
-class TargetImages(nn.Module):
-    """``g_image(θ, ṽ)``: the believed target ``v (B, 1, 2)`` projected into every eye at the angles ``θ (B, N)``."""
-
-    def __init__(self, projection: PerspectiveProjection, coordinates: str = "depth"):
-        super().__init__()
-        self.projection, self.coordinates = projection, coordinates
-
-    def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        return self.projection(x, head_point(v[:, 0], self.coordinates))
-
-
-class Fixation(nn.Module):
-    """``f(θ, ṽ) = k (θ*(v) − θ)``: every eye turns toward the believed target, ``θ*_i = atan2(v − e_i)``."""
-
-    def __init__(self, projection: PerspectiveProjection, gain: float, coordinates: str = "depth"):
-        super().__init__()
-        self.projection, self.gain, self.coordinates = projection, gain, coordinates
-
-    def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        return self.gain * (self.projection.fixation_angles(head_point(v[:, 0], self.coordinates)) - x)
 
 
 def build_agent(cfg: DepthEstimationConfig) -> Agent:

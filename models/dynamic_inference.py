@@ -32,7 +32,7 @@ from pcaif import ArmWorld, Intentions, Likelihood, ObjectSpec, Precision, Senso
 from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit
-from pcaif.plants.base import Observation
+from pcaif.plants import Observation, PlantWrapper
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
@@ -52,7 +52,7 @@ def follow_intentions(entities: int, gain: float) -> Intentions:
     return Intentions(weights, torch.zeros(count, entities))
 
 
-class DrivenArm:
+class DrivenArm(PlantWrapper):
     """Generative process: an :class:`~pcaif.ArmWorld` whose joint is steered toward a scheduled object.
 
     The command is ``a = gain · wrap(φ − θ)`` with ``φ`` the polar angle of the followed object and
@@ -62,36 +62,31 @@ class DrivenArm:
     """
 
     def __init__(self, world: ArmWorld, objects: tuple[str, ...], switch_steps: list[int], gain: float):
-        self.world, self.objects, self.switch_steps, self.gain = world, objects, sorted(switch_steps), gain
-        self.batch_size = world.batch_size
+        super().__init__(world)
+        self.objects, self.switch_steps, self.gain = objects, sorted(switch_steps), gain
         self.t = 0
-
-    @property
-    def last_observation(self) -> Observation:
-        return self.world.last_observation
 
     def followed(self, t: int) -> int:
         return sum(t >= s for s in self.switch_steps) % len(self.objects)
 
     def reset(self, seed: int | None = None) -> Observation:
         self.t = 0
-        return self.world.reset(seed)
+        return self.plant.reset(seed)
 
     def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
         index = self.followed(self.t)
-        target = self.world.objects.position[:, index]  # (B, 2)
-        error = torch.atan2(target[:, 1], target[:, 0]) - self.world.angles[:, 0]
+        target = self.plant.objects.position[:, index]  # (B, 2)
+        error = torch.atan2(target[:, 1], target[:, 0]) - self.plant.angles[:, 0]
         wrapped = torch.atan2(torch.sin(error), torch.cos(error))
-        obs, info = self.world.step((self.gain * wrapped).unsqueeze(-1))
+        obs, info = self.plant.step((self.gain * wrapped).unsqueeze(-1))
         info = dict(info, followed=torch.full((self.batch_size, 1), float(index), dtype=obs["hand"].dtype))
         self.t += 1
         return obs, info
 
-    def state_dict(self) -> dict:
-        return {"world": self.world.state_dict(), "t": self.t}
+    def extra_state(self) -> dict:
+        return {"t": self.t}
 
-    def load_state_dict(self, state: dict) -> None:
-        self.world.load_state_dict(state["world"])
+    def load_extra_state(self, state: dict) -> None:
         self.t = state["t"]
 
 

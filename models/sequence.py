@@ -17,7 +17,7 @@ which carries the preferences: ``C`` rewards the transitions of the wanted order
 ``C`` alone; ``A``, ``B`` and ``D`` know nothing of it.
 
 Interface (the two hooks of :class:`~pcaif.hybrid.CategoricalCause`): at the end of every window the
-listener :class:`SequencePlanner` reads ``l`` and the contact sensor, runs one discrete step, and sets
+listener (:class:`~pcaif.hybrid.WindowPlanner`) reads ``l`` and the contact sensor, runs one discrete step, and sets
 the cause's prior to ``A_int s_{τ+1}`` for the chosen action, so that ``v = σ(ln A s + l)``
 (``sec:dyn_plan``). The cause starts at *stay* (a window of pure perception).
 
@@ -36,7 +36,6 @@ import dataclasses
 import itertools
 
 import torch
-from torch import nn
 
 from pcaif import (
     ArmWorld,
@@ -49,9 +48,9 @@ from pcaif import (
 )
 from pcaif.bodies import proprio_noise, proprio_pathway
 from pcaif.config import ConfigError
-from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, predicted_outcomes
-from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, with_stay
-from pcaif.plants.base import Observation
+from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies
+from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, WindowPlanner, with_stay
+from pcaif.plants import Observation, PlantWrapper
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
@@ -62,7 +61,6 @@ TARGETS = ("t1", "t2", "t3")  #: entities 1–3 of the hidden states; intentions
 N = 1 + len(TARGETS)
 MODALITIES = ("contact", "intention", "progress")
 NEVER = -(10**9)  #: "no touch yet" in the contact memory
-NO_PLAN = -1  #: "no previous plan" in :attr:`SequencePlanner.planned`
 
 
 def state_index(p: int, a: int, g: int) -> int:
@@ -110,51 +108,15 @@ def sequence_preferences(order: list[int], step: float, wrong: float, stay: floa
     return [torch.zeros(N), intention, progress]
 
 
-class SequencePlanner(nn.Module):
-    """The discrete level as a window listener of :class:`~pcaif.hybrid.HybridAgent` (a submodule of it).
-
-    At each window's end: one discrete step on the contact outcome ``(B,)`` and the cause's log-evidence
-    ``l`` ``(B, N)`` (hook b), then ``H_v ← A_int s_{τ+1}`` for the chosen action (hook a). Its state is
-    in buffers (the discrete agent's beliefs and generator, ``planned`` and ``replans``), so it moves and
-    checkpoints with the hybrid agent.
-
-    Args:
-        model: the :class:`~pcaif.discrete.DiscreteModel` of :func:`sequence_transitions` etc.
-        horizon, gamma: policy depth and precision.
-        contact: callable returning the contact outcome ``(B,)`` of the current step.
-
-    Buffers: ``planned`` ``(B,)``, the next action of the previous best policy (``NO_PLAN`` before the
-    first window); ``replans`` ``(B,)``, the windows whose chosen goal differed from it.
-    """
-
-    def __init__(self, model: DiscreteModel, horizon: int, gamma: float, contact, batch_size: int):
-        super().__init__()
-        policies = Policies.enumerate([N], horizon)
-        settings = DiscreteSettings(gamma=gamma)
-        self.agent = DiscreteAgent(model, policies, list(MODALITIES), settings=settings, batch_size=batch_size)
-        self.contact = contact
-        device = model.B_0.device
-        self.register_buffer("planned", torch.full((batch_size,), NO_PLAN, dtype=torch.long, device=device))
-        self.register_buffer("replans", torch.zeros(batch_size, dtype=torch.long, device=device))
-
-    def reset(self, batch_size: int | None = None) -> None:
-        """The discrete agent back to ``D`` (:meth:`~pcaif.discrete.DiscreteAgent.reset`), no plan, no replans."""
-        self.agent.reset(batch_size)
-        self.planned = torch.full((self.agent.batch_size,), NO_PLAN, dtype=torch.long, device=self.planned.device)
-        self.replans = torch.zeros_like(self.planned)
-
-    def forward(self, cause: CategoricalCause, log_evidence: torch.Tensor) -> None:
-        out = self.agent.step({"contact": self.contact().to(self.planned.device), "intention": log_evidence})
-        chosen = out.action[:, 0].long()
-        self.replans += ((self.planned != NO_PLAN) & (chosen != self.planned)).long()
-        best = self.agent.q_pi.argmax(-1)
-        planned = self.agent.policies.actions[best, 1, 0] if self.agent.policies.horizon > 1 else chosen
-        self.planned = planned.to(self.planned)
-        prior = predicted_outcomes(self.agent.model, self.agent.prior)[MODALITIES.index("intention")]
-        cause.set_prior(prior / prior.sum(-1, keepdim=True))
+def sequence_planner(model: DiscreteModel, horizon: int, gamma: float, contact, batch_size: int) -> WindowPlanner:
+    """The discrete level: plans over the goals with ``horizon``-step policies of precision ``gamma``, observing the
+    goal cause's evidence as the ``intention`` modality and ``contact()`` ``(B,)`` as the ``contact`` one."""
+    policies = Policies.enumerate([N], horizon)
+    agent = DiscreteAgent(model, policies, list(MODALITIES), settings=DiscreteSettings(gamma=gamma), batch_size=batch_size)
+    return WindowPlanner(agent, "intention", lambda: {"contact": contact()})
 
 
-class SequenceWorld:
+class SequenceWorld(PlantWrapper):
     """Generative process: an :class:`~pcaif.ArmWorld` with static targets, one of them moved at ``move_step``.
 
     Adds ``contact`` ``(B, 1)``: the target touched most recently within the last ``hold`` steps
@@ -162,14 +124,10 @@ class SequenceWorld:
     """
 
     def __init__(self, world: ArmWorld, move: tuple[int, int, list[float]], hold: int):
-        self.world, self.hold = world, hold
+        super().__init__(world)
+        self.hold = hold
         self.move_index, self.move_step, self.moved_to = move
-        self.batch_size = world.batch_size
         self.t = 0
-
-    @property
-    def last_observation(self) -> Observation:
-        return self.world.last_observation
 
     def _with_contact(self, obs: Observation) -> Observation:
         touched = torch.cat([obs[f"touch_{k}"] for k in TARGETS], -1) > 0.5  # (B, 3)
@@ -181,24 +139,23 @@ class SequenceWorld:
 
     def reset(self, seed: int | None = None) -> Observation:
         self.t = 0
-        obs = self.world.reset(seed)
+        obs = self.plant.reset(seed)
         self.last_touch = torch.full((self.batch_size, len(TARGETS)), NEVER, dtype=torch.long, device=obs["hand"].device)
         return self._with_contact(obs)
 
     def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
         if self.t == self.move_step:
-            positions = self.world.objects.position
+            positions = self.plant.objects.position
             positions[:, self.move_index] = torch.tensor(self.moved_to).to(positions)
         self.t += 1
-        obs, info = self.world.step(action)
+        obs, info = self.plant.step(action)
         obs = self._with_contact(obs)
         return obs, dict(info, contact=obs["contact"])
 
-    def state_dict(self) -> dict:
-        return {"world": self.world.state_dict(), "t": self.t, "last_touch": self.last_touch.clone()}
+    def extra_state(self) -> dict:
+        return {"t": self.t, "last_touch": self.last_touch.clone()}
 
-    def load_state_dict(self, state: dict) -> None:
-        self.world.load_state_dict(state["world"])
+    def load_extra_state(self, state: dict) -> None:
         self.t, self.last_touch = state["t"], state["last_touch"].clone()
 
 
@@ -266,7 +223,7 @@ class SequenceTask(ArmTask):
         stay[0] = 1.0
         cause = CategoricalCause("goal", N, window=cfg.window, prior=stay, batch_size=cfg.batch_size)
         plant = self._plant()
-        self.planner = SequencePlanner(self._discrete_model(), cfg.horizon, cfg.gamma, self._contact(plant), cfg.batch_size)
+        self.planner = sequence_planner(self._discrete_model(), cfg.horizon, cfg.gamma, self._contact(plant), cfg.batch_size)
         _, proprio_sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "arm", len(cfg.lengths))
         vision = Sensor(["hand", *TARGETS], "arm", "vision", scale=1 / sum(cfg.lengths), stack=True)
         agent = HybridAgent(

@@ -14,9 +14,9 @@ import math
 import pytest
 import torch
 
-from models.depth_estimation import BinocularEyes
 from pcaif.config import ConfigError
 from pcaif.hierarchy import PerspectiveProjection
+from pcaif.plants.eyes import BinocularEyes
 from pcaif.runner import resolve_config
 from tests.common import EXACT, FLOAT32, GRADCHECK, assert_close, run_task
 

@@ -12,8 +12,8 @@ import io
 import pytest
 import torch
 
-from models.sequence import N, SequencePlanner, SequenceTask
-from pcaif.hybrid import CategoricalCause
+from models.sequence import N, SequenceTask, sequence_planner
+from pcaif.hybrid import CategoricalCause, WindowPlanner
 from pcaif.rollout import Recorder, rollout
 from pcaif.runner import resolve_config
 from tests.common import run_task
@@ -23,10 +23,10 @@ def run(**overrides):
     return run_task("sequence", **overrides)
 
 
-def planner_for(order: list[int], contact: list[int]) -> tuple[SequencePlanner, CategoricalCause]:
+def planner_for(order: list[int], contact: list[int]) -> tuple[WindowPlanner, CategoricalCause]:
     cfg = resolve_config("sequence", {"order": order})
     job = SequenceTask(cfg)
-    planner = SequencePlanner(job._discrete_model(), cfg.horizon, cfg.gamma, lambda: torch.tensor([contact[0]]), 1)
+    planner = sequence_planner(job._discrete_model(), cfg.horizon, cfg.gamma, lambda: torch.tensor([contact[0]]), 1)
     return planner, CategoricalCause("goal", N, window=1)
 
 
@@ -74,11 +74,11 @@ def test_plant_moves_the_target_and_remembers_contacts():
     for _ in range(3):
         obs, info = plant.step(torch.zeros(2, 4))
     assert torch.allclose(info["t3"], torch.tensor(cfg.moved_to).expand(2, 2))
-    plant.world.angles = torch.zeros(2, 4)  # a hand placed on t1 for one step, then away
-    plant.world.objects.position[:, 0] = torch.tensor([500.0, 0.0])
+    plant.plant.angles = torch.zeros(2, 4)  # a hand placed on t1 for one step, then away
+    plant.plant.objects.position[:, 0] = torch.tensor([500.0, 0.0])
     obs, _ = plant.step(torch.zeros(2, 4))
     assert obs["contact"][:, 0].tolist() == [1.0, 1.0]
-    plant.world.objects.position[:, 0] = torch.tensor([0.0, 500.0])
+    plant.plant.objects.position[:, 0] = torch.tensor([0.0, 500.0])
     seen = [plant.step(torch.zeros(2, 4))[0]["contact"][0, 0].item() for _ in range(3)]
     assert seen == [1.0, 1.0, 0.0]  # remembered for window = 3 steps
 

@@ -8,11 +8,13 @@ r"""Hybrid units (Chapter 4.1, ``fig:hybrid``): categorical hidden causes over i
 * :class:`HybridAgent`: an :class:`~pcaif.Agent` that accumulates ``l = ∫ L dt`` and runs the comparison.
 * :func:`reduced_log_evidence`, :func:`model_comparison`, :func:`combine_evidence`: the pure functions.
 * :func:`with_stay`: add ``i_stay(x) = x``.
+* :class:`WindowPlanner`: a discrete agent that sets a cause's prior every window from its evidence.
 """
 
 from .agent import HybridAgent, WindowListener
 from .cause import CategoricalCause
 from .intentions import stay_intention, with_stay
+from .planner import WindowPlanner
 from .reduction import combine_evidence, model_comparison, reduced_log_evidence, reduced_posterior
 from .unit import HybridUnit
 
@@ -21,6 +23,7 @@ __all__ = [
     "HybridAgent",
     "HybridUnit",
     "WindowListener",
+    "WindowPlanner",
     "combine_evidence",
     "model_comparison",
     "reduced_log_evidence",
