@@ -13,12 +13,10 @@ from __future__ import annotations
 import dataclasses
 
 import torch
-from torch import nn
 
 from pcaif import (
     Agent,
     ArmWorld,
-    Intentions,
     Likelihood,
     ObjectSpec,
     Precision,
@@ -26,51 +24,17 @@ from pcaif import (
     Sensor,
     SensorMap,
     Unit,
-    planar_forward_kinematics,
 )
 from pcaif.bodies import proprio_noise, proprio_pathway
+from pcaif.bodies.arm import HandPositions, Latch
 from pcaif.config import ConfigError
+from pcaif.core import copy_intentions
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
 from ._common import ArmTask, ArmTaskConfig
 
 OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states
-
-
-class HandPositions(nn.Module):
-    """``g_v``: the hand position of every entity's configuration, divided by ``scale``: ``(B, N, 2)``."""
-
-    def __init__(self, lengths: torch.Tensor, scale: float):
-        super().__init__()
-        self.register_buffer("lengths", torch.as_tensor(lengths))
-        self.scale = scale
-
-    def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
-        return planar_forward_kinematics(x, self.lengths)[..., -1, :] / self.scale
-
-
-class Latch(nn.Module):
-    """``f(x) = κ (σ(γ (x − θ)) − x)``: a one-bit memory with stable states near 0 and 1, switched at ``θ``."""
-
-    def __init__(self, strength: float, threshold: float, steepness: float):
-        super().__init__()
-        self.strength, self.threshold, self.steepness = strength, threshold, steepness
-
-    def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
-        return self.strength * (torch.sigmoid(self.steepness * (x - self.threshold)) - x)
-
-
-def copy_intentions(entities: int, joints: int, targets: list[int]) -> Intentions:
-    """One intention per target entity: the self's configuration becomes the target's, the rest stays."""
-    n = entities * joints
-    weights = torch.zeros(len(targets), n, n)
-    eye = torch.eye(joints)
-    for m, target in enumerate(targets):
-        for e in range(1, entities):
-            weights[m, e * joints : (e + 1) * joints, e * joints : (e + 1) * joints] = eye
-        weights[m, :joints, target * joints : (target + 1) * joints] = eye
-    return Intentions(weights, torch.zeros(len(targets), n))
 
 
 @dataclasses.dataclass

@@ -28,28 +28,19 @@ import math
 
 import torch
 
-from pcaif import ArmWorld, Intentions, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit
+from pcaif import ArmWorld, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit
 from pcaif.bodies import proprio_noise, proprio_pathway
+from pcaif.bodies.arm import HandPositions
 from pcaif.config import ConfigError
+from pcaif.core import follow_intentions
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit
 from pcaif.plants import Observation, PlantWrapper
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
 from ._common import ArmTaskConfig
-from .affordances import HandPositions
 
 OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states; cause 0 and 1
-
-
-def follow_intentions(entities: int, gain: float) -> Intentions:
-    """``iₘ(x)``: the self (entity 0) moves toward entity ``m + 1`` at rate ``gain``, the others stay (1 joint each)."""
-    count = entities - 1
-    weights = torch.eye(entities).expand(count, entities, entities).clone()
-    for m in range(count):
-        weights[m, 0, 0] = 1 - gain
-        weights[m, 0, m + 1] = gain
-    return Intentions(weights, torch.zeros(count, entities))
 
 
 class DrivenArm(PlantWrapper):

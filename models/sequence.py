@@ -47,7 +47,9 @@ from pcaif import (
     Unit,
 )
 from pcaif.bodies import proprio_noise, proprio_pathway
+from pcaif.bodies.arm import HandPositions
 from pcaif.config import ConfigError
+from pcaif.core import copy_intentions
 from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies
 from pcaif.hybrid import CategoricalCause, HybridAgent, HybridUnit, WindowPlanner, with_stay
 from pcaif.plants import Observation, PlantWrapper
@@ -55,7 +57,6 @@ from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
 from ._common import ArmTask, ArmTaskConfig
-from .affordances import HandPositions, copy_intentions
 
 TARGETS = ("t1", "t2", "t3")  #: entities 1–3 of the hidden states; intentions and contacts 1–3 (0: stay / none)
 N = 1 + len(TARGETS)

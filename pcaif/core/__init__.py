@@ -5,7 +5,7 @@ from .agent import Agent, StepOutput
 from .errors import DivergenceError
 from .generalized import shift, shift_by
 from .group import AgentGroup
-from .intention import Attractor, Intentions
+from .intention import Attractor, Intentions, copy_intentions, follow_intentions
 from .precision import Precision, gaussian_energy
 from .sensors import Sensor, SensorMap
 from .unit import Beliefs, Constraint, Likelihood, Prior, Unit, generalized_prediction
@@ -20,6 +20,8 @@ __all__ = [
     "DivergenceError",
     "Inputs",
     "Intentions",
+    "copy_intentions",
+    "follow_intentions",
     "Likelihood",
     "LinearActionMap",
     "Precision",

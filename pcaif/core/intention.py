@@ -7,7 +7,7 @@ from torch import nn
 
 from .precision import as_float_tensor
 
-__all__ = ["Intentions", "Attractor"]
+__all__ = ["Attractor", "Intentions", "copy_intentions", "follow_intentions"]
 
 
 class Intentions(nn.Module):
@@ -81,3 +81,25 @@ class Attractor(nn.Module):
             raise ValueError("attractor: no fixed target and the unit has no hidden causes")
         out = self.gain * (v[:, 0] - x)
         return out + v[:, 1] if v.shape[1] > 1 else out
+
+
+def copy_intentions(entities: int, joints: int, targets: list[int]) -> Intentions:
+    """One intention per target entity: the self's configuration becomes the target's, the rest stays."""
+    n = entities * joints
+    weights = torch.zeros(len(targets), n, n)
+    eye = torch.eye(joints)
+    for m, target in enumerate(targets):
+        for e in range(1, entities):
+            weights[m, e * joints : (e + 1) * joints, e * joints : (e + 1) * joints] = eye
+        weights[m, :joints, target * joints : (target + 1) * joints] = eye
+    return Intentions(weights, torch.zeros(len(targets), n))
+
+
+def follow_intentions(entities: int, gain: float) -> Intentions:
+    """``iₘ(x)``: the self (entity 0) moves toward entity ``m + 1`` at rate ``gain``, the others stay (1 joint each)."""
+    count = entities - 1
+    weights = torch.eye(entities).expand(count, entities, entities).clone()
+    for m in range(count):
+        weights[m, 0, 0] = 1 - gain
+        weights[m, 0, m + 1] = gain
+    return Intentions(weights, torch.zeros(count, entities))
