@@ -7,6 +7,7 @@ import math
 import torch
 
 from pcaif import ArmWorld, ObjectSpec, Sensor, planar_forward_kinematics
+from pcaif.plants import PlantWrapper
 from tests.common import EXACT, FLOAT32, assert_close
 
 
@@ -94,3 +95,39 @@ def test_per_batch_objects_of_the_wrong_size_are_named():
         ArmWorld([1.0], [0.0], objects=[ObjectSpec("t", start=[[0.0, 0.0]] * 2)], batch_size=3)
     with pytest.raises(ValueError, match="object 't': bounds"):
         ObjectSpec("t", bounds=[[0.0, 0.0, -1.0, 1.0]])
+
+
+class CountingWrapper(PlantWrapper):
+    """Counts steps; everything else passes through."""
+
+    def __init__(self, plant):
+        super().__init__(plant)
+        self.count = 0
+
+    def step(self, action=None):
+        self.count += 1
+        return self.plant.step(action)
+
+    def extra_state(self):
+        return {"count": self.count}
+
+    def load_extra_state(self, state):
+        self.count = state["count"]
+
+
+def test_a_plant_wrapper_delegates_and_checkpoints_its_own_state():
+    plain, wrapped = (ArmWorld([1.0, 1.0], [10.0, 20.0], dt=0.5, noise={"joint_angles": 0.1}) for _ in range(2))
+    wrapper = CountingWrapper(wrapped)
+    assert wrapper.batch_size == plain.batch_size and wrapper.angles is wrapped.angles  # attributes pass through
+    torch.testing.assert_close(wrapper.reset(3)["joint_angles"], plain.reset(3)["joint_angles"])
+    action = torch.tensor([[0.2, -0.1]])
+    for _ in range(2):
+        torch.testing.assert_close(wrapper.step(action)[0]["joint_angles"], plain.step(action)[0]["joint_angles"])
+    state = wrapper.state_dict()
+    assert state["count"] == 2 and "plant" in state
+    expected = [wrapper.step(action)[0]["joint_angles"] for _ in range(2)]
+    wrapper.load_state_dict(state)
+    assert wrapper.count == 2
+    resumed = [wrapper.step(action)[0]["joint_angles"] for _ in range(2)]
+    for a, b in zip(expected, resumed, strict=True):
+        assert torch.equal(a, b)  # the wrapped plant's generator was restored too
