@@ -10,6 +10,7 @@ of the wrong type is an error naming its dotted key), then validates the tree. A
 from __future__ import annotations
 
 import dataclasses
+import typing
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -123,14 +124,9 @@ def _names(cls: type) -> list[str]:
 
 
 def _settings_type(cls: type, name: str) -> type | None:
-    hint = _hints(cls)[name]
+    """The settings class of field ``name`` of ``cls``, or ``None`` when it holds a plain value."""
+    hint = typing.get_type_hints(cls)[name]
     return hint if isinstance(hint, type) and issubclass(hint, Settings) else None
-
-
-def _hints(cls: type) -> dict[str, Any]:
-    import typing
-
-    return typing.get_type_hints(cls)
 
 
 def build_config(cls: type[C], *layers: Mapping[str, Any], source: str = "config") -> C:

@@ -251,6 +251,12 @@ class PlannerSettings(Settings):
         self.require_positive("speed", "gain", "pi")
 
 
+def ie_proprio() -> ProprioSettings:
+    """The IE arms' proprioception and reflex arc: weaker than a lone joint's (:class:`ProprioSettings`), since
+    the extrinsic pathway also pulls the angles."""
+    return ProprioSettings(pi=0.3, pi_vel=0.15, dt_action=1.7)
+
+
 @dataclasses.dataclass
 class IEArmSettings(Settings):
     """Everything :func:`build_ie_arm` needs besides the integrator and the batch.
@@ -268,7 +274,7 @@ class IEArmSettings(Settings):
     body: BodySettings = dataclasses.field(default_factory=BodySettings)
     targets: list[dict] = dataclasses.field(default_factory=list)
     obstacles: list[dict] = dataclasses.field(default_factory=list)
-    proprio: ProprioSettings = dataclasses.field(default_factory=lambda: ie_proprio())
+    proprio: ProprioSettings = dataclasses.field(default_factory=ie_proprio)
     ie: IELinkSettings = dataclasses.field(default_factory=IELinkSettings)
     vision: VisionSettings = dataclasses.field(default_factory=VisionSettings)
     attractor: AttractorSettings = dataclasses.field(default_factory=AttractorSettings)
@@ -310,12 +316,6 @@ class IEArmSettings(Settings):
     def plans(self) -> bool:
         """Whether the agent plans a path of postures (:class:`PlannerSettings`)."""
         return self.planner.enabled and bool(self.obstacles)
-
-
-def ie_proprio() -> ProprioSettings:
-    """The IE arms' proprioception and reflex arc: weaker than a lone joint's (:class:`ProprioSettings`), since
-    the extrinsic pathway also pulls the angles."""
-    return ProprioSettings(pi=0.3, pi_vel=0.15, dt_action=1.7)
 
 
 class IEArm(NamedTuple):
