@@ -107,11 +107,11 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
 
 def _check_keys(cls: type, layer: Mapping[str, Any], prefix: str, source: str) -> None:
     """Raise :class:`ConfigError` for a key of ``layer`` that ``cls`` (a dataclass) has not, listing the valid ones."""
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    names = _names(cls)
     for key, value in layer.items():
-        if key not in fields:
+        if key not in names:
             where = f" under '{prefix.rstrip('.')}'" if prefix else ""
-            raise ConfigError(f"{source}: unknown key '{prefix}{key}'; valid keys{where}: {', '.join(fields)}")
+            raise ConfigError(f"{source}: unknown key '{prefix}{key}'; valid keys{where}: {', '.join(names)}")
         sub = _settings_type(cls, key)
         if sub is not None:
             if not isinstance(value, Mapping):
