@@ -1,4 +1,7 @@
-"""Every task meets its targets in a short seeded run (the issue's table), and every config smoke-runs.
+"""Every task meets its targets in a seeded run (the issue's table), and every config smoke-runs.
+
+The long runs carry the ``slow`` marker (``pytest -m slow``); the default tier checks the same targets, or
+reaching before the reference does, on shorter runs of the slow tasks.
 
 Targets (reference code figures from DESIGN.md §5 in brackets):
 
@@ -70,6 +73,12 @@ def test_random_reach_moving_tracks_at_least_80_percent():
     """The issue asks ≥ 80 % (reference 10–25 %); seeds 0, 1, 2 give 95 %, 90 %, 90 %."""
     metrics = run_metrics("random_reach", mode="moving")
     assert metrics["success_rate"] >= 0.8 and metrics["final_error_median"] < 3.0, metrics
+
+
+def test_reach_avoid_without_the_obstacle_is_within_20_before_the_reference_in_100_steps():
+    """The default tier's short check: within 20 of the ball before step 100 (reference: step 223)."""
+    m = run_metrics("reach_avoid", obstacles=[], steps=100)
+    assert 0 <= m["steps_to_reach"] < 100 and m["final_error"] < 20.0, m
 
 
 @pytest.mark.slow
@@ -155,6 +164,12 @@ def test_deep_reach_is_sooner_and_closer_than_the_reference():
     assert 0 <= m["steps_to_reach"] < 628 and m["final_error"] < 5.0, m
 
 
+def test_kinematic_tree_has_all_four_tips_within_reach_in_160_steps():
+    """The default tier's short check: every tip within 15 of its target by step 160 (reference: 4608)."""
+    m = run_metrics("kinematic_tree", steps=160)
+    assert m["reached_fraction"] == 1.0 and 0 <= m["steps_to_reach"] < 160, m
+
+
 @pytest.mark.slow
 def test_kinematic_tree_reaches_four_targets_with_four_tips():
     m = run_metrics("kinematic_tree", steps=400)
@@ -177,6 +192,12 @@ def test_human_body_touches_the_ball_without_the_repulsion():
 @pytest.mark.slow
 def test_keep_orientation_reaches_with_the_hand_level():
     m = run_metrics("keep_orientation")
+    assert m["final_error"] < 5.0 and m["max_orientation_error_deg"] < 2.0, m
+
+
+def test_keep_orientation_reaches_in_320_steps_with_the_hand_level():
+    """The default tier's short check of the same targets on a shorter run."""
+    m = run_metrics("keep_orientation", steps=320)
     assert m["final_error"] < 5.0 and m["max_orientation_error_deg"] < 2.0, m
 
 
