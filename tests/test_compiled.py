@@ -1,25 +1,56 @@
 """The traced (``torch.func`` + ``make_fx``) and compiled updates equal the eager autograd update.
 
-Oracle: the eager path, in float64, where the three paths differ only by rounding. "functional" runs the
-traced graph op by op (``compile_update(inductor=False)``), "compiled" the inductor-compiled graph.
+On the tiny agents of ``tests/agents.py``, in float64. Oracle: the eager path, where the paths differ only
+by rounding. "functional" runs the traced graph op by op (``compile_update(inductor=False)``), "compiled"
+the inductor-compiled graph. The agents cover two units linked top-down with intentions and causes (the
+affordance agent), an IE pair linked at two orders (``jvp``) with cause paths and a learnable length, an
+IE tree at 4 substeps, a planned posture path (argmin, searchsorted, gather) and a repulsion (the planned
+arm), a joint following a cause path (substeps, inference mode) and a joint on a hand-written posture path
+(traced again for a new path shape, ``dt`` and batch size).
+
+An inductor compilation takes 3–20 s a graph on two cores (more for the first one of a process with an
+empty cache), so the "compiled" variants carry the ``slow`` marker; the default tier checks the same
+traced graphs op by op.
 """
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from pcaif import Recorder, rollout
-from pcaif.runner import build_job, default_dtype, resolve_config
-from pcaif.tasks import get_task
+from pcaif.kinematics import BodySpec, LinkSpec
+from pcaif.runner import default_dtype
+from tests.agents import affordance, ie_pair, joint, path_joint, planned_arm
 from tests.common import assert_close
 
 TOL = {"rtol": 1e-9, "atol": 1e-9}  # float64; op order differs between the paths
 
+#: the traced graph run op by op, and the same graph compiled by inductor (slow)
+MODES = ["functional", pytest.param("compiled", marks=pytest.mark.slow)]
 
-def trajectories(task: str, steps: int, mode: str, **overrides):
+#: a trunk with two branches, each tip pulled to its own moving ball
+TREE = BodySpec(
+    [
+        LinkSpec("trunk", -1, 1.0, 90.0),
+        LinkSpec("left", 0, 0.8, 30.0),
+        LinkSpec("left_tip", 1, 0.5, 10.0),
+        LinkSpec("right", 0, 0.8, -30.0),
+        LinkSpec("right_tip", 3, 0.5, -10.0),
+    ]
+)
+TREE_TARGETS = {"ball_l": (2, [-0.8, 2.0]), "ball_r": (4, [1.0, 1.9])}
+
+
+def tree_arm(batch_size=2):
+    """The IE tree, stiff (``Π_e`` 3) and integrated in 4 substeps, as the IE tasks' ``stiff_ie`` preset."""
+    return ie_pair(batch_size, body=TREE, targets=TREE_TARGETS, substeps=4, pi_extrinsic=3.0)
+
+
+def trajectories(build, steps: int, mode: str) -> dict:
+    """``steps`` of the agent ``build()`` makes in float64, run ``eager``, ``functional`` or ``compiled``."""
     with default_dtype("float64"):
-        cfg = resolve_config(task, {"batch_size": 2, "dtype": "float64", **overrides})
-        agent, plant = build_job(get_task(task)(cfg))  # with the config's substeps
+        agent, plant = build()
         if mode == "functional":
             agent.compile_update(inductor=False)  # the pure function, traced but not compiled
         elif mode == "compiled":
@@ -30,57 +61,58 @@ def trajectories(task: str, steps: int, mode: str, **overrides):
 
 
 def test_functional_update_equals_eager():
-    eager = trajectories("affordances", 30, "eager")
-    func = trajectories("affordances", 30, "functional")
+    eager = trajectories(lambda: affordance(2), 30, "eager")
+    func = trajectories(lambda: affordance(2), 30, "functional")
     for key in ("mu_x/arm", "mu_v/arm", "mu_x/touch", "action", "free_energy"):
         assert_close(func[key], eager[key], TOL, msg=key)
 
 
-def test_compiled_update_equals_eager():
+@pytest.mark.parametrize("mode", MODES)
+def test_compiled_update_equals_eager(mode):
     torch._dynamo.reset()
-    eager = trajectories("track", 20, "eager")
-    compiled = trajectories("track", 20, "compiled")
+    eager = trajectories(lambda: joint(2, track=True), 20, "eager")
+    compiled = trajectories(lambda: joint(2, track=True), 20, mode)
     for key in ("mu_x/arm", "mu_v/arm", "action", "free_energy"):
         assert_close(compiled[key], eager[key], TOL, msg=key)
 
 
 def test_functional_update_with_substeps_equals_eager():
-    """An IE arm at 4 substeps: the functional path runs the same substeps as the eager one."""
-    eager = trajectories("kinematic_tree", 10, "eager")
-    func = trajectories("kinematic_tree", 10, "functional")
-    assert get_task("kinematic_tree")(resolve_config("kinematic_tree")).build()[0].substeps == 4
-    for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
+    """An IE tree at 4 substeps: the functional path runs the same substeps as the eager one."""
+    eager = trajectories(tree_arm, 10, "eager")
+    func = trajectories(tree_arm, 10, "functional")
+    assert tree_arm()[0].substeps == 4
+    for key in ("mu_x/intrinsic", "mu_x/extrinsic", "mu_v/extrinsic", "action", "free_energy"):
         assert_close(func[key], eager[key], TOL, msg=key)
 
 
 def test_functional_update_follows_a_planned_path_as_eager():
-    """``reach_avoid``'s intrinsic dynamics follow a planned path (argmin, searchsorted, gather): the
+    """The planned arm's intrinsic dynamics follow a planned path (argmin, searchsorted, gather): the
     functional path computes them as the eager one does."""
     from pcaif.hierarchy import PosturePath
 
     with default_dtype("float64"):
-        agent, _ = get_task("reach_avoid")(resolve_config("reach_avoid", {"dtype": "float64", "planner.iters": 5})).build()
+        agent, _ = planned_arm()
     assert isinstance(agent.units["intrinsic"].dynamics, PosturePath)
     ie = agent.units["extrinsic"].prior_x.link.ie  # planning on a copy leaves the agent's kinematics in float64
     assert ie.log_lengths.dtype == ie.base.dtype == torch.float64
-    eager = trajectories("reach_avoid", 10, "eager", planner={"iters": 20})
-    func = trajectories("reach_avoid", 10, "functional", planner={"iters": 20})
+    eager = trajectories(lambda: planned_arm(2), 10, "eager")
+    func = trajectories(lambda: planned_arm(2), 10, "functional")
     for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
         assert_close(func[key], eager[key], TOL, msg=key)
 
 
-def test_compiled_substeps_are_one_graph_and_follow_changes():
+@pytest.mark.parametrize("mode", MODES)
+def test_compiled_substeps_are_one_graph_and_follow_changes(mode):
     """``substeps`` Euler steps run inside one compiled call; changing them afterwards takes effect."""
     torch._dynamo.reset()
     for substeps in (3, 2):
-        eager = trajectories("track", 8, "eager", integrator={"substeps": substeps})
-        compiled = trajectories("track", 8, "compiled", integrator={"substeps": substeps})
+        eager = trajectories(lambda k=substeps: joint(2, track=True, substeps=k), 8, "eager")
+        compiled = trajectories(lambda k=substeps: joint(2, track=True, substeps=k), 8, mode)
         for key in ("mu_x/arm", "action", "free_energy"):
             assert_close(compiled[key], eager[key], TOL, msg=f"{key} at {substeps} substeps")
     with default_dtype("float64"):
-        cfg = resolve_config("track", {"batch_size": 2, "dtype": "float64", "integrator.substeps": 3})
-        agent, plant = build_job(get_task("track")(cfg))
-        agent.compile_update()
+        agent, plant = joint(2, track=True, substeps=3)
+        agent.compile_update(inductor=mode == "compiled")
         rollout(agent, plant, 2, progress=False)
         beliefs = agent.beliefs()
         inputs, _ = agent.sensors.read(plant.observe()[0])
@@ -91,16 +123,17 @@ def test_compiled_substeps_are_one_graph_and_follow_changes():
     assert [key[-1].substeps for key in compiled.graphs] == [3, 1]  # one graph a substeps value
 
 
-def test_compiled_update_is_pure_and_follows_parameters():
+@pytest.mark.parametrize("mode", MODES)
+def test_compiled_update_is_pure_and_follows_parameters(mode):
     """An update changes nothing it was given nor anything the agent holds, two calls return distinct
-    tensors, and a parameter changed in place (an optimiser's step) is read by the next call."""
+    tensors (inductor plans its buffers), and a parameter changed in place (an optimiser's step) is read
+    by the next call. On the IE pair with learnable lengths."""
     torch._dynamo.reset()
     with default_dtype("float64"):
-        cfg = resolve_config("kinematic_tree", {"batch_size": 2, "dtype": "float64", "obstacles": [], "integrator.substeps": 1})
-        agent, plant = build_job(get_task("kinematic_tree")(cfg))
+        agent, plant = ie_pair(2, learnable_length=True)
         ie = agent.units["extrinsic"].prior_x.link.ie
-        ie.log_lengths = torch.nn.Parameter(ie.log_lengths.detach().clone())  # learnable
-        agent.compile_update()
+        assert isinstance(ie.log_lengths, torch.nn.Parameter)  # learnable
+        agent.compile_update(inductor=mode == "compiled")
         rollout(agent, plant, 3, progress=False)
         inputs, _ = agent.sensors.read(plant.observe()[0])
         held = {k: v.clone() for k, v in agent.state_dict().items()}
@@ -128,28 +161,35 @@ def test_compiled_update_is_pure_and_follows_parameters():
 
 
 def test_traced_update_traces_again_for_new_shapes_and_settings():
-    """A new batch size, ``dt`` or a buffer replaced by one of another shape gets its own graph; the
-    same structure reuses one."""
-    from pcaif.hierarchy import PosturePath
-
+    """A buffer replaced by one of another shape (a path's waypoints), a new ``dt`` or a new batch size
+    gets its own graph; the same structure reuses one."""
     with default_dtype("float64"):
-        cfg = resolve_config("reach_avoid", {"dtype": "float64", "planner.iters": 5, "integrator.substeps": 1})
-        agent, plant = build_job(get_task("reach_avoid")(cfg))
+        agent, plant = path_joint(1)
         agent.compile_update(inductor=False)
         compiled = agent._compiled
         rollout(agent, plant, 2, progress=False)
         assert len(compiled.graphs) == 1
-        path = agent.units["intrinsic"].dynamics
-        assert isinstance(path, PosturePath)
-        waypoints = path.waypoints
-        path.set_path(torch.cat([waypoints, waypoints[:, -1:]], dim=1))  # one more waypoint: another shape
-        out = agent.step(plant.observe()[0])
+        path = agent.units["arm"].dynamics
+        inputs, _ = agent.sensors.read(plant.last_observation)
+        before = agent.update(inputs)
+        start = path.waypoints[0, 0]
+        path.set_path(torch.stack([start - 0.3 * k for k in range(6)]))  # back, in one more waypoint: another shape
+        traced = agent.update(inputs)
         assert len(compiled.graphs) == 1  # the same key, traced again for the new buffer
-        compiled_fe = out.free_energy
+        agent._compiled = None
+        eager = agent.update(inputs)
+        agent._compiled = compiled
+        assert_close(traced.free_energy, eager.free_energy, TOL, msg="free energy after set_path")
+        assert_close(traced.beliefs["arm"][0], eager.beliefs["arm"][0], TOL, msg="beliefs after set_path")
+        assert_close(traced.action, eager.action, TOL, msg="action after set_path")
+        assert not torch.allclose(traced.free_energy, before.free_energy)  # the new path is followed
         agent.dt = agent.dt / 2
         rollout(agent, plant, 1, progress=False, reset=False)
         assert len(compiled.graphs) == 2
-    assert torch.isfinite(compiled_fe).all()
+        agent.reset(3)
+        out = rollout(agent, path_joint(3)[1], 1, progress=False).last
+        assert len(compiled.graphs) == 3
+    assert torch.isfinite(out.free_energy).all() and out.free_energy.shape == (3,)
 
 
 def test_compiled_update_of_a_function_and_its_module():
@@ -192,8 +232,7 @@ def test_traced_update_under_inference_mode_equals_eager():
     with default_dtype("float64"):
         outs = {}
         for mode in ("eager", "traced"):
-            cfg = resolve_config("track", {"dtype": "float64"})
-            agent, plant = build_job(get_task("track")(cfg))
+            agent, plant = joint(track=True)
             if mode == "traced":
                 agent.compile_update(inductor=False)
             obs = plant.reset(0)
