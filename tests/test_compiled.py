@@ -95,6 +95,8 @@ def test_functional_update_follows_a_planned_path_as_eager():
     assert isinstance(agent.units["intrinsic"].dynamics, PosturePath)
     ie = agent.units["extrinsic"].prior_x.link.ie  # planning on a copy leaves the agent's kinematics in float64
     assert ie.log_lengths.dtype == ie.base.dtype == torch.float64
+    ie = planned_arm()[0].units["extrinsic"].prior_x.link.ie  # and in float32 (the plan is made in float64)
+    assert ie.log_lengths.dtype == ie.base.dtype == torch.float32
     eager = trajectories(lambda: planned_arm(2), 10, "eager")
     func = trajectories(lambda: planned_arm(2), 10, "functional")
     for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
