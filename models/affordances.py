@@ -1,11 +1,6 @@
 """``affordances``: touch a moving ball, then track a moving square (``fig:example_modulation``).
 
-Hidden states are factorised into the self and one potential configuration per object
-(``x = [x₀, x_ball, x_square]``, each the 3 joint angles); intentions ``iₘ(x) = Wₘ x`` copy an object's
-configuration into the self's (``eq:intention``), combined by the hidden causes ``v`` as
-``Σₘ vₘ (iₘ(x) − x)`` (``eq:intention_dyn``). The causes' prior comes from a tactile belief with bistable
-dynamics (a memory of having touched the ball): ``η_v = [1 − s, s]`` with ``s = σ(β (μ_t − θ))``. The
-link is top-down only: the causes do not revise the tactile belief.
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations
@@ -26,7 +21,8 @@ from pcaif import (
     Unit,
 )
 from pcaif.bodies import proprio_noise, proprio_pathway
-from pcaif.bodies.arm import HandPositions, Latch
+from pcaif.bodies.arm import HandPositions
+from pcaif.bodies.touch import TouchSettings, touch_unit
 from pcaif.config import ConfigError
 from pcaif.core import copy_intentions
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
@@ -45,10 +41,7 @@ class AffordancesConfig(ArmTaskConfig):
     touch_radius: contact distance of the touch sensor and of ``ball_touched_step``.
     pi_visual: precision of object and hand positions, measured in units of the arm's reach.
     pi_dynamics: ``Πₓ`` of the intention dynamics.
-    pi_touch, touch_strength, touch_threshold, touch_steepness, pi_touch_dynamics: the tactile belief
-        (its :class:`Latch` dynamics).
-    pi_cause_prior: ``Π_η,v`` of the causes' prior from the tactile belief.
-    cause_link_gain: ``β`` of the sigmoid from the tactile belief to the causes' prior.
+    touch: the tactile memory and the causes' prior it gates (:class:`~pcaif.bodies.touch.TouchSettings`).
     cause_rate: relative step size of the causes (see :class:`pcaif.Unit`).
     noise_visual: std of the position noise (units).
     """
@@ -64,13 +57,7 @@ class AffordancesConfig(ArmTaskConfig):
     touch_radius: float = 40.0
     pi_visual: float = 4.0
     pi_dynamics: float = 0.5
-    pi_touch: float = 1.0
-    pi_touch_dynamics: float = 0.25
-    touch_strength: float = 2.0
-    touch_threshold: float = 0.3
-    touch_steepness: float = 10.0
-    pi_cause_prior: float = 4.0
-    cause_link_gain: float = 20.0
+    touch: TouchSettings = dataclasses.field(default_factory=TouchSettings)
     cause_rate: float = 0.3
     noise_visual: float = 0.0
 
@@ -80,9 +67,7 @@ class AffordancesConfig(ArmTaskConfig):
         joints = len(self.lengths)
         if len(self.arm_init_deg) != joints or len(self.limits_deg) != joints:
             raise ConfigError(f"arm_init_deg and limits_deg need {joints} entries (one per length)")
-        self.require_positive(
-            "pi_visual", "pi_dynamics", "pi_touch", "pi_touch_dynamics", "pi_cause_prior", "touch_radius", "cause_rate"
-        )
+        self.require_positive("pi_visual", "pi_dynamics", "touch_radius", "cause_rate")
 
 
 class AffordancesTask(ArmTask):
@@ -100,7 +85,11 @@ class AffordancesTask(ArmTask):
             Sensor("touch_ball", "touch", "touch"),
         ]
         agent = Agent(
-            [arm, touch_unit(cfg)], dt=cfg.dt, sensors=SensorMap(sensors), action_map=action_map, dt_action=cfg.proprio.dt_action
+            [arm, touch_unit(cfg.touch, cfg.batch_size)],
+            dt=cfg.dt,
+            sensors=SensorMap(sensors),
+            action_map=action_map,
+            dt_action=cfg.proprio.dt_action,
         )
         return agent, scene_plant(cfg)
 
@@ -151,17 +140,6 @@ class AffordancesTask(ArmTask):
         return joint_arm_scene(data, t, self.cfg.lengths, entities=3, objects=objects)
 
 
-def cause_prior_from_touch(cfg: AffordancesConfig):
-    """``η_v = [1 − s, s]``, ``s = σ(β (μ_t − θ))``: the tactile belief sets the causes' prior (top-down only)."""
-
-    def cause_prior(beliefs):
-        mu_t = beliefs["touch"][0][:, 0].detach()  # (B, 1)
-        s = torch.sigmoid(cfg.cause_link_gain * (mu_t - cfg.touch_threshold))
-        return torch.cat([1 - s, s], dim=-1)  # (B, 2): [v_ball, v_square]
-
-    return cause_prior
-
-
 def arm_unit(cfg: AffordancesConfig, scale: float):
     """The factorised arm unit (self, ball, square) with its proprioceptive pathway."""
     joints, entities = len(cfg.lengths), 1 + len(OBJECTS)
@@ -178,24 +156,11 @@ def arm_unit(cfg: AffordancesConfig, scale: float):
         likelihoods={"proprio": proprio, "vision": vision},
         cause_shape=(len(OBJECTS),),
         init_cause=torch.tensor([1.0, 0.0]),
-        prior_v=Prior(Precision(cfg.pi_cause_prior, name="arm/prior_v"), mean=cause_prior_from_touch(cfg)),
+        prior_v=Prior(Precision(cfg.touch.pi_cause_prior, name="arm/prior_v"), mean=cfg.touch.cause_prior()),
         cause_rate=cfg.cause_rate,
         batch_size=cfg.batch_size,
     )
     return arm, proprio_sensor, action_map
-
-
-def touch_unit(cfg: AffordancesConfig) -> Unit:
-    """The tactile belief: a latch observed by the touch sensor."""
-    return Unit(
-        "touch",
-        (1,),
-        orders=2,
-        dynamics=Latch(cfg.touch_strength, cfg.touch_threshold, cfg.touch_steepness),
-        dynamics_precision=Precision(cfg.pi_touch_dynamics, name="touch/dynamics"),
-        likelihoods={"touch": Likelihood(lambda x, v: x, Precision(cfg.pi_touch, name="touch/touch"), linear=True)},
-        batch_size=cfg.batch_size,
-    )
 
 
 def scene_plant(cfg: AffordancesConfig) -> ArmWorld:

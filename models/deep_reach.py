@@ -1,8 +1,6 @@
 """``deep_reach``: an 8-DoF IE tree (a 4-link arm with two 2-link fingers) brings a fingertip to a ball (Sec. 3.2).
 
-The body is a branching tree (the palm has two children), so the hierarchy of ``pcaif.hierarchy`` runs
-every link in one batched op; the attractor acts on the index fingertip's extrinsic frame only, and the
-prediction errors it causes travel down the tree to every angle. The scene and settings are in ``configs/deep_reach.yaml``.
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

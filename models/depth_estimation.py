@@ -1,35 +1,6 @@
 """``depth_estimation``: two eyes verge on a target and infer its depth (``fig:example_camera``, Priorelli 2023c).
 
-Top view (head frame: ``x`` lateral, ``y`` depth). The eyes sit at ``(∓b/2, 0)`` on a baseline ``b`` and
-turn by velocity commands; each sees the pinhole projection of a static target on its 1-D image
-(:class:`~pcaif.hierarchy.PerspectiveProjection`) and feels its own gaze angle and angular velocity
-(proprioception in two orders, as in the arm tasks). The defaults are the geometry of the reference code:
-eyes at ±40, focal length 10, targets 50 to 250 ahead within ±25° of straight ahead.
-
-The agent is one unit, ``eyes``:
-
-* hidden states ``μ̃ₓ = [θ, θ']``: the two gaze angles, observed by proprioception;
-* hidden cause ``μᵥ = (x, 1/depth)`` (default, ``target_coordinates: inverse_depth``) or ``(x, depth)``:
-  the absolute position of the target in the head frame, a static cause (``eq:v_update``), like the
-  target angle of the ``track`` task;
-* likelihood ``image``: ``g(θ, v) = f · q_lat / q_depth`` with ``q = R(θ)ᵀ (v − e)``: the IE
-  roto-translation of ``eq:kin_lkh`` (intrinsic: the eye's angle; extrinsic: the target) followed by
-  the projection, for both eyes in one op;
-* dynamics ``f(θ, v) = k (atan2(v_x − e_x, v_y − e_y) − θ)``: each eye is pulled to fixate the believed
-  target, so the eyes verge on it; the reflex arc turns the pull into eye velocities.
-
-Nothing triangulates explicitly: the target belief moves down the gradient of the two images' errors
-(and of the fixation attractor), and the one point that explains both images at the felt angles is the
-target. Once the eyes fixate it, both images are zero and the depth is carried by the vergence. Inside
-the model, positions are divided by ``length_unit`` and images by the focal length (normalised image
-coordinates, model focal length 1), so precisions and gains are of order one.
-
-How fast: the images' curvature along the depth of a far target is ``∝ b² / D⁴`` and across a near one
-``∝ 1 / D²``, so the step that keeps the nearest targets (50) stable leaves the farthest (250) with a time
-constant of ~600 steps (seed 0, ``target_coordinates: depth``: the worst of 8 targets, at depth 244, is within
-2 % from step 1537). The default holds the belief as ``(x, 1/depth)`` instead, whose curvature along the
-depth does not depend on it (the usual parameterisation of depth in visual SLAM): the same 8 targets are
-within 2 % from step 128, 64 targets from step 384 (against ~2100).
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

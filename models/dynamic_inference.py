@@ -1,24 +1,6 @@
 """``dynamic_inference``: which object is the arm following? Inferred from its own trajectory (``fig:example_inference``).
 
-A 1-DoF arm (its hand moves on a circle) is steered by the plant toward one of two objects that move in
-straight lines in opposite directions: toward the ball, then, at each of ``switch_steps``, toward the
-other object. The agent does not act; it perceives its joint (angle and velocity) and the positions of
-the hand and the objects, and holds one hypothesis a object: the intention ``iₘ`` that moves the self
-toward object ``m``, ``fₘ(x) = k (x_m − x_self)`` (``eq:red_dyn``, factorised states as in
-``affordances``). A :class:`~pcaif.hybrid.HybridAgent` accumulates the reduced log-evidence of both
-intentions over windows of ``window`` steps (``eq:log_ev``) and compares them with a uniform prior
-``H_v`` (``eq:disc_v``), as in the paper's figure.
-
-Ground truth: the object the plant steers the hand toward (``info/followed``: 0 ball, 1 square; the
-command ``k_drive · wrap(φ_obj − θ)`` with ``φ_obj`` the object's polar angle, so the hand's velocity
-always points toward that object). The observation at agent step ``t`` shows the motion of plant step
-``t − 1``, so window ``w`` (agent steps ``[wT, (w+1)T)``) is labelled with the object followed during
-most of plant steps ``[wT − 1, (w+1)T − 1)``.
-
-Metrics: ``accuracy``, the fraction of windows after the first whose most probable cause (after the
-comparison at the window's end) is that object; ``windows``, the number of windows scored;
-``accuracy_unmixed``, the same over windows without a switch; ``mean_confidence``, the mean probability
-given to the true object.
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

@@ -1,11 +1,6 @@
 """``human_body``: a 23-DoF planar body brings both hands and the head to targets while a ball sweeps in from the side
-(``fig:example_matrix``).
 
-The body is a tree rooted at the pelvis: a spine of three links carrying the neck and head and two
-five-link arms (clavicle, upper arm, forearm, hand, fingers), and two four-link legs. Three attractors
-act on the extrinsic frames of the two fingertips and of the head; every link is repelled from the
-moving ball (``Repulsion``), which comes in from the right under the right shoulder and bounces back
-at ``x = 10``: its edge would overlap the upright spine by 10, so the body has to lean away. The scene and settings are in ``configs/human_body.yaml``.
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

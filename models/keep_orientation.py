@@ -1,10 +1,6 @@
 """``keep_orientation``: a 4-DoF IE arm reaches a ball while its hand keeps its initial orientation
-(``fig:example_maintain``: "moving with a glass in hand").
 
-Two constraints at once: the extrinsic attractor pulls the hand's position to the ball
-(``ExtrinsicAttractor``), and an intrinsic prior holds the hand's absolute orientation — the sum of the
-joint angles of the chain — at its initial value and its angular velocity at zero
-(:class:`~pcaif.hierarchy.OrientationHold`).
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

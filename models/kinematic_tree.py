@@ -1,9 +1,6 @@
 """``kinematic_tree``: a 28-DoF IE tree reaches four targets with the tips of its four branches (``fig:example_octopus``).
 
-The tree: a trunk of 4 links, splitting into two branches of 4 links, each splitting into two tips of 4
-links (4 + 2·4 + 4·4 = 28 joints). One attractor per tip acts on that tip's extrinsic frame; the whole
-tree is one batched IE hierarchy (``pcaif.hierarchy``), so a step costs the same number of tensor ops as
-for a 4-link arm. The scene and settings are in ``configs/kinematic_tree.yaml``.
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

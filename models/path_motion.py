@@ -1,13 +1,6 @@
 """``linear_motion`` and ``circular_motion``: the hand of a 4-DoF IE arm follows a straight line or a circle
-(``fig:example_circular``).
 
-The goal is a first-order extrinsic attractor on the hand's frame (``LineAttractor``, ``CircleAttractor``):
-it prescribes the hand's *velocity*, ``f = s t(p) + k (c(p) − p)`` (along the path at speed ``s``, back onto
-it with gain ``k``), instead of a position to reach. Both paths start at the hand's initial position: the
-line heads in ``direction_deg``, the circle's centre lies ``radius`` away in ``direction_deg``.
-
-``rms_path_error_rel``: RMS over the run of the real hand's distance from the path, as a fraction of the
-arm's length; ``path_travelled`` (plant units along the path) shows that the hand did move.
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

@@ -1,19 +1,6 @@
 """``random_reach``: a 4-DoF IE arm reaches random targets drawn inside its joint limits (DESIGN.md §5).
 
-Every batch element is one trial with its own target (``batch_size`` trials in one call): the target
-is the hand position of a random posture inside ``target_limits_deg``, so it is reachable. Three modes:
-
-* ``static``: the target stays where it is;
-* ``moving``: it moves in a straight line at ``target_speed`` (a random direction), bouncing in a box
-  of half-side ``target_box`` around its start; a start whose box would leave 90 % of the arm's reach is
-  moved toward the base until it does not;
-* ``avoid``: a static obstacle sits on the straight line from the hand to the target, at
-  ``obstacle_fraction`` of the way (a trial whose obstacle would touch the arm in its start posture is
-  drawn again); the agent plans a path of postures around it (``plan_path``).
-
-``success_rate``: the fraction of trials whose hand ends within ``success_tolerance`` of the target
-(and, with an obstacle, never touched it); ``mean_steps_to_reach``: over the successful trials, the first
-step from which the hand stays within the tolerance.
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

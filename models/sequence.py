@@ -1,33 +1,6 @@
 """``sequence``: a 4-DoF arm touches three targets in the order preferred by a discrete model (``fig:interface``).
 
-Continuous level (as ``affordances``): factorised hidden states ``x = [x_self, x_t1, x_t2, x_t3]`` (joint
-angles each; the targets' from vision through forward kinematics), one hybrid unit whose intentions are
-*stay* (``i_stay(x) = x``) and "copy target k's configuration into the self" (``eq:intention``), with a
-categorical cause ``v`` over them (``eq:pref_v``) and the reduced log-evidence ``l`` accumulated over
-windows of ``window`` steps (``eq:log_ev``). It acts through the reflex arc.
-
-Discrete level (:mod:`pcaif.discrete`), one step a window, one state factor of ``4³`` states
-``s = (p, a, g)``: ``a`` the target reached last, ``p`` the one reached before it (memory of the
-order), ``g`` the current goal (stay or a target). Controls: stay, or go to target ``k`` (``g ← k``;
-with probability ``rho`` the window reaches it, ``(p, a) ← (a, k)``). Outcomes: ``contact`` (the target
-touched within the last window, noisy: ``touch_noise``), ``intention`` (``A_int s = g``: the hybrid
-unit's cause, observed as the float log-evidence ``l``), and ``progress`` ``(p, a)``, never observed,
-which carries the preferences: ``C`` rewards the transitions of the wanted order, ``(none → o₁)``,
-``(o₁ → o₂)``, ``(o₂ → o₃)``, with growing values, and punishes every other pair. So the order lives in
-``C`` alone; ``A``, ``B`` and ``D`` know nothing of it.
-
-Interface (the two hooks of :class:`~pcaif.hybrid.CategoricalCause`): at the end of every window the
-listener (:class:`~pcaif.hybrid.WindowPlanner`) reads ``l`` and the contact sensor, runs one discrete step, and sets
-the cause's prior to ``A_int s_{τ+1}`` for the chosen action, so that ``v = σ(ln A s + l)``
-(``sec:dyn_plan``). The cause starts at *stay* (a window of pure perception).
-
-Perturbation: at ``move_step`` the plant moves target ``move_target`` to ``moved_to``.
-
-Metrics: ``success`` (fraction of agents whose first touches of the three targets come in the order
-of ``C``), ``steps_per_target`` (mean steps from the start, then from each touch to the next),
-``first_touch`` (mean step of each target's first touch, in the order of ``C``), ``replans`` (mean number
-of windows in which the discrete level chose another goal than the next action of its previous most
-probable policy: the plan changed because the world did not go as predicted).
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations

@@ -1,16 +1,6 @@
 """``two_agents``: two arms with conflicting goals, each modelling the other in its own frame (``fig:frames_objects``).
 
-Agent ``a`` (5-DoF) wants its hand on the elbow of agent ``b`` (3-DoF); ``b`` wants its hand on ``a``'s hand.
-Each agent's generative model is one IE hierarchy over a forest of links in its own body-centred frame:
-its own chain (proprioception and vision), a "mount" link from its base to the other's base, and the
-other's chain hanging from it (``fig:others_body``: a parallel pathway inferred from exteroception only,
-the observed positions of the other's links). The goal is a :class:`~pcaif.hierarchy.LinkAttractor` from
-one's hand to the believed link of the other. The two agents share only the world: an
-:class:`~pcaif.AgentGroup` steps both, each through its own view of the plant's observations, and each
-moves its own joints of one :class:`~pcaif.ArmWorld` holding both arms (the plant's mount joint is never
-driven). ``min_dist_a``/``min_dist_b``: the closest each hand came to its goal over the run;
-``retraction_b``: how far ``b`` pulls its hand back toward its base after stretching out (the paper's
-"after an initial approaching phase from both, the second agent gradually retracts").
+Described in ``docs/tasks.md``.
 """
 
 from __future__ import annotations
