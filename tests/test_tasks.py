@@ -89,7 +89,7 @@ def test_reach_avoid_reaches_the_ball_sooner_than_the_reference_without_the_obst
 
 @pytest.mark.slow
 def test_reach_avoid_obstacle_constraint_keeps_the_real_arm_out_of_the_square():
-    """Without the planned path, the obstacle constraint (``pi_obstacles``) keeps the real arm off the
+    """Without the planned path, the obstacle constraint (``obstacle_constraint.pi``) keeps the real arm off the
     square, where the repulsion alone lets it cross (clearance −34). It does not reach the ball: it rests on
     the square, so only the approach is checked: the hand ends nearer the ball than it started."""
     job, data = run_task("reach_avoid", steps=200, planner={"enabled": False}, obstacle_constraint={"pi": 3.0}, repulsion={"gain": 0.0})
