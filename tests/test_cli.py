@@ -52,3 +52,14 @@ def test_unknown_set_key_is_an_error_listing_valid_keys(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "unknown key 'nope'" in err and "rho_deg" in err
     assert not (tmp_path / "metrics.json").exists()
+
+
+def test_set_addresses_the_config_tree(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["run", "reach", "--steps", "3", "--out", str(out), "--no-progress", "--set", "proprio.pi=2.0", "--set", "integrator.dt=0.2"]
+    assert main(args) == 0
+    cfg = yaml.safe_load((out / "config.yaml").read_text())
+    assert cfg["proprio"]["pi"] == 2.0 and cfg["integrator"]["dt"] == 0.2 and cfg["proprio"]["pi_vel"] == 0.5  # the rest stays
+    assert main(["run", "reach", "--out", str(tmp_path / "bad"), "--set", "proprio.pii=1"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key 'proprio.pii'; valid keys under 'proprio': pi, pi_vel, dt_action, noise_deg" in err
