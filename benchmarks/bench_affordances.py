@@ -3,7 +3,7 @@
 A step is one perception–action cycle: sensors, inference and action update, plant step. The
 reference implementation's figure (DESIGN.md §5, 2-core CPU, single agent) is printed beside ours.
 
-    python benchmarks/bench_affordances.py [--steps 300] [--no-compile]
+    python benchmarks/bench_affordances.py [--steps 300] [--no-compile]   # writes results/bench_affordances.json
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 import torch
+from _results import write_results
 from _timing import time_rollout
 
 from pcaif.runner import resolve_config
@@ -43,10 +44,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 "batch": batch,
                 "ms_per_step": ms,
                 "agent_steps_per_s": 1000 * batch / ms,
+                "compile_s": compile_s,
             }
             rows.append(row)
             ref = f"{REFERENCE_MS_PER_STEP:.1f}" if batch == 1 else f"{1000 / REFERENCE_MS_PER_STEP:.0f} agent-steps/s"
             print(f"{row['mode']:9s} {batch:5d} {ms:9.3f} {row['agent_steps_per_s']:14.0f} {compile_s:9.1f} {ref:>18s}")
+    write_results("bench_affordances", rows)
     return rows
 
 

@@ -24,6 +24,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 import torch
+from _results import write_results
 
 from pcaif.discrete import DiscreteAgent, DiscreteModel, Policies, grid_world
 
@@ -138,6 +139,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             print(
                 f"{row['world']:6s} {horizon:2d} {5**horizon:4d} {batch:6d} {ours:10.0f} {comp:10.0f} {theirs:10.0f} {best / theirs:6.1f}"
             )
+    write_results("bench_discrete", rows)
     return rows
 
 

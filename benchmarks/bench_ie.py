@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 
 import torch
+from _results import write_results
 from _timing import time_rollout, time_step, time_update
 
 from pcaif.bodies import build_ie_arm
@@ -43,7 +44,7 @@ def measure(links: int, batch: int, steps: int, compiled: bool, substeps: int) -
     return ms, time_step(agent, plant, steps), time_update(agent, plant, steps), compile_s, agent.substeps
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--compile", action="store_true", help="also measure the compiled update")
@@ -54,6 +55,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{'mode':9s} {'links':>5s} {'task':15s} {'K':>2s} {'batch':>5s} {'ms/step':>9s} {'agent ms':>9s} {'update ms':>9s} "
         f"{'agent-steps/s':>14s} {'compile s':>9s}  reference ms/step"
     )
+    rows = []
     for compiled in [False, True] if args.compile else [False]:
         for links, task in TASKS.items():
             for batch in (1, 1024):
@@ -64,6 +66,23 @@ def main(argv: list[str] | None = None) -> None:
                     f"{mode:9s} {links:5d} {task:15s} {substeps:2d} {batch:5d} {ms:9.3f} {step_ms:9.3f} {update_ms:9.3f} "
                     f"{1000 * batch / ms:14.0f} {compile_s:9.1f}  {ref}"
                 )
+                rows.append(
+                    {
+                        "mode": mode,
+                        "links": links,
+                        "task": task,
+                        "substeps": substeps,
+                        "batch": batch,
+                        "ms_per_step": ms,
+                        "agent_ms": step_ms,
+                        "update_ms": update_ms,
+                        "agent_steps_per_s": 1000 * batch / ms,
+                        "compile_s": compile_s,
+                        "reference_ms_per_step": ref,
+                    }
+                )
+    write_results("bench_ie", rows)
+    return rows
 
 
 if __name__ == "__main__":
