@@ -175,7 +175,7 @@ def load_yaml(path: Path | Any) -> dict[str, Any]:
     return data
 
 
-def config_layers(path: Path | Any, presets_dir: Path | Any) -> list[dict[str, Any]]:
+def config_layers(path: Path | Any, presets_dir: Path | Any | None) -> list[dict[str, Any]]:
     """The layers of one config file: each preset it names (``presets: [name, …]``, from ``presets_dir``), then its own values."""
     data = load_yaml(path)
     names = data.pop(PRESETS_KEY, [])
@@ -184,9 +184,10 @@ def config_layers(path: Path | Any, presets_dir: Path | Any) -> list[dict[str, A
         raise ConfigError(f"{path}: '{PRESETS_KEY}' must be a list of preset names, got {names!r}")
     layers = []
     for name in names:
-        preset = presets_dir / f"{name}.yaml"
-        if not preset.is_file():
-            available = sorted(p.name.removesuffix(".yaml") for p in presets_dir.iterdir() if p.name.endswith(".yaml"))
+        preset = None if presets_dir is None else presets_dir / f"{name}.yaml"
+        if preset is None or not preset.is_file():
+            found = [] if presets_dir is None or not presets_dir.is_dir() else presets_dir.iterdir()
+            available = sorted(p.name.removesuffix(".yaml") for p in found if p.name.endswith(".yaml"))
             raise ConfigError(f"{path}: unknown preset '{name}' (presets: {', '.join(available)})")
         layers.append(load_yaml(preset))
     return [*layers, data]

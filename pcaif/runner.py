@@ -39,7 +39,8 @@ def resolve_config(task: str, overrides: Mapping[str, Any] | None = None, path: 
     ``path``, with the presets either names) ← ``overrides`` (nested or dotted keys)."""
     cls = get_task(task)
     source = cls.config_file() if path is None else Path(path)
-    layers = config_layers(source, cls.config_dir() / "presets") if path is not None or source.is_file() else []
+    folder = cls.config_dir()
+    layers = [] if source is None else config_layers(source, None if folder is None else folder / "presets")
     for layer in layers:
         layer.pop("task", None)
     return build_config(cls.config_cls, cls.defaults(), *layers, dict(overrides or {}), source=f"task '{task}'")

@@ -54,13 +54,19 @@ class Task:
 
     @classmethod
     def config_dir(cls):
-        """The ``configs`` folder shipped with the task's package (an ``importlib.resources`` traversable)."""
-        return importlib.resources.files(cls.__module__.partition(".")[0]) / "configs"
+        """The ``configs`` folder shipped with the task's package (an ``importlib.resources`` traversable), or
+        ``None`` for a task defined outside a package (a script, a notebook)."""
+        try:
+            return importlib.resources.files(cls.__module__.partition(".")[0]) / "configs"
+        except (TypeError, AttributeError, ModuleNotFoundError):  # not a package: no shipped configs
+            return None
 
     @classmethod
     def config_file(cls):
-        """The task's YAML: ``configs/<name>.yaml`` of its package."""
-        return cls.config_dir() / f"{cls.name}.yaml"
+        """The task's YAML, ``configs/<name>.yaml`` of its package, or ``None`` when it has none."""
+        folder = cls.config_dir()
+        path = None if folder is None else folder / f"{cls.name}.yaml"
+        return path if path is not None and path.is_file() else None
 
     def build(self) -> tuple[Agent, Plant]:
         raise NotImplementedError

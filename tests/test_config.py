@@ -134,3 +134,21 @@ def test_the_wheel_ships_every_task_and_its_config(tmp_path):
     cmd = [sys.executable, "-m", "pcaif.cli", "run", "reach", "--steps", "3", "--out", str(out), "--no-progress"]
     subprocess.run(cmd, cwd=run_dir, env=env, check=True, capture_output=True)
     assert json.loads((out / "metrics.json").read_text())["steps"] == 3
+
+
+def test_a_task_registered_at_run_time_without_a_package_runs_on_its_defaults():
+    from pcaif.tasks import _REGISTERED, Task, register_task
+
+    class NotebookTask(Task):
+        name = "notebook_task"
+        config_cls = TaskConfig
+
+    NotebookTask.__module__ = "__main__"  # defined in a script or a notebook: no package, no shipped configs
+    register_task(NotebookTask)
+    try:
+        assert NotebookTask.config_file() is None
+        assert resolve_config("notebook_task", {"steps": 7}).steps == 7
+        with pytest.raises(ValueError, match="already registered"):
+            register_task(NotebookTask)
+    finally:
+        del _REGISTERED["notebook_task"]
