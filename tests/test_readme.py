@@ -22,11 +22,13 @@ def test_readme_example_prints_what_it_says():
         assert got.strip() == want
 
 
-def test_readme_task_table_is_generated_from_the_recorded_metrics():
-    """The README's task table is what ``benchmarks/task_table.py`` makes of ``benchmarks/results/``."""
+def test_readme_tables_are_generated_from_the_recorded_results():
+    """The README's tables are what ``benchmarks/tables.py`` makes of ``benchmarks/results/``."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("task_table", README.parent / "benchmarks" / "task_table.py")
-    table = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(table)
-    assert table.readme_table(README.read_text()) == table.table()
+    spec = importlib.util.spec_from_file_location("tables", README.parent / "benchmarks" / "tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    text = README.read_text()
+    for name, make in tables.TABLES.items():
+        assert tables.readme_table(text, name) == make(), name
