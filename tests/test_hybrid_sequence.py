@@ -12,7 +12,7 @@ import io
 import pytest
 import torch
 
-from models.sequence import N, SequenceTask, sequence_planner
+from models.sequence import N, SequenceTask, discrete_model, sequence_planner, sequence_world
 from pcaif.hybrid import CategoricalCause, WindowPlanner
 from pcaif.rollout import Recorder, rollout
 from pcaif.runner import resolve_config
@@ -25,8 +25,7 @@ def run(**overrides):
 
 def planner_for(order: list[int], contact: list[int]) -> tuple[WindowPlanner, CategoricalCause]:
     cfg = resolve_config("sequence", {"order": order})
-    job = SequenceTask(cfg)
-    planner = sequence_planner(job._discrete_model(), cfg.horizon, cfg.gamma, lambda: torch.tensor([contact[0]]), 1)
+    planner = sequence_planner(discrete_model(cfg), cfg.horizon, cfg.gamma, lambda: torch.tensor([contact[0]]), 1)
     return planner, CategoricalCause("goal", N, window=1)
 
 
@@ -51,8 +50,8 @@ def test_the_discrete_level_follows_the_order_in_its_preferences(order):
 
 def test_the_order_lives_in_c_alone():
     """Two orders give the same A, B and D buffers; only C differs, by the values written out by hand."""
-    first = SequenceTask(resolve_config("sequence", {"order": [1, 2, 3]}))._discrete_model()
-    second = SequenceTask(resolve_config("sequence", {"order": [3, 1, 2]}))._discrete_model()
+    first = discrete_model(resolve_config("sequence", {"order": [1, 2, 3]}))
+    second = discrete_model(resolve_config("sequence", {"order": [3, 1, 2]}))
     for name in ("A", "B", "D"):
         for x, y in zip(getattr(first, name), getattr(second, name), strict=True):
             assert torch.equal(x, y), name
@@ -69,7 +68,7 @@ def test_the_order_lives_in_c_alone():
 
 def test_plant_moves_the_target_and_remembers_contacts():
     cfg = resolve_config("sequence", {"move_step": 2, "window": 3, "batch_size": 2})
-    plant = SequenceTask(cfg)._plant()
+    plant = sequence_world(cfg)
     plant.reset(0)
     for _ in range(3):
         obs, info = plant.step(torch.zeros(2, 4))
