@@ -1,53 +1,19 @@
-"""``track``: a 1-DoF agent follows a rotating target encoded as a hidden cause (``fig:example_tracking``)."""
+"""``track``: build the 1-DoF agent that tracks a moving target, and measure its lag."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import torch
 
-from pcaif import Agent, ArmWorld, Attractor, Likelihood, ObjectSpec, Precision, Sensor, SensorMap, Task, Unit
-from pcaif.bodies import proprio_noise, proprio_pathway
-from pcaif.config import ConfigError
+from pcaif import Agent, Attractor, Likelihood, Precision, Sensor, SensorMap, Task, Unit
+from pcaif.bodies import proprio_pathway
 from pcaif.plotting import Curve, Panel, panel_figure
 from pcaif.rollout import section
 
-from ._common import ArmTaskConfig
-
-LENGTH = 100.0
-
-
-def cause_angle(x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """``g_v``: the identity on the hidden cause, generating the target angle."""
-    return v[:, 0]
-
-
-@dataclasses.dataclass
-class TrackConfig(ArmTaskConfig):
-    """Attributes:
-    target_start_deg, target_speed_deg: the target's angle at the start and its change a step.
-    belief_init_deg: initial ``μₓ`` and ``μᵥ`` (the paper starts both at 0°).
-    cause_orders: 1 is the paper's static cause (``eq:v_update``, lags by ``v'/k``); 2 makes the
-        cause a path ``[v, v']`` and the attractor ``k (v − x) + v'``, which removes the lag.
-    pi_target, pi_target_vel: precisions of the target angle and of its velocity (embedded from
-        successive samples).
-    pi_dynamics, attractor_gain: ``Πₓ`` and ``k``.
-    """
-
-    target_start_deg: float = 60.0
-    target_speed_deg: float = 0.8
-    belief_init_deg: float = 0.0
-    cause_orders: int = 2
-    pi_target: float = 2.0
-    pi_target_vel: float = 1.0
-    pi_dynamics: float = 1.0
-    attractor_gain: float = 1.0
-
-    def check(self) -> None:
-        super().check()
-        if self.cause_orders not in (1, 2):
-            raise ConfigError(f"cause_orders must be 1 or 2, got {self.cause_orders}")
+from .config import LENGTH, TrackConfig
+from .model import cause_angle
+from .world import track_world
 
 
 class TrackTask(Task):
@@ -79,24 +45,7 @@ class TrackTask(Task):
         )
         sensors = SensorMap([sensor, Sensor("target_angle", "arm", "target", orders=kv, dt=cfg.dt)])
         agent = Agent([unit], dt=cfg.dt, sensors=sensors, action_map=action_map, dt_action=cfg.proprio.dt_action)
-        target = ObjectSpec(
-            "target",
-            motion="rotating",
-            radius=LENGTH,
-            phase_deg=cfg.target_start_deg,
-            angular_speed_deg=cfg.target_speed_deg,
-            size=6.0,
-        )
-        plant = ArmWorld(
-            [LENGTH],
-            [cfg.belief_init_deg],
-            dt=cfg.dt,
-            objects=[target],
-            noise=proprio_noise(cfg.proprio),
-            batch_size=cfg.batch_size,
-            device=cfg.device,
-        )
-        return agent, plant
+        return agent, track_world(cfg)
 
     @staticmethod
     def _lag_deg(info):

@@ -1,8 +1,7 @@
-"""``reach``: a 1-DoF agent reaches a target angle with the attractor ``f = ρ − x`` (``fig:example_reaching``)."""
+"""``reach``: build the 1-DoF agent and its arm, and measure the reach."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import torch
@@ -13,25 +12,7 @@ from pcaif.metrics import first_step_within
 from pcaif.plotting import Curve, Panel, panel_figure
 from pcaif.rollout import GradientRecorder
 
-from ._common import ArmTaskConfig
-
-LENGTH = 100.0  #: drawing only: the task is about the angle
-
-
-@dataclasses.dataclass
-class ReachConfig(ArmTaskConfig):
-    """Attributes:
-    rho_deg: target angle ``ρ``.
-    belief_init_deg: initial belief ``μₓ``; arm_init_deg: initial real angle.
-    pi_dynamics: ``Πₓ`` of the attractor. The prior ``Π_η,x`` is 0 in the paper: no prior term.
-    tolerance_deg: threshold of ``steps_to_1deg``.
-    """
-
-    rho_deg: float = 120.0
-    belief_init_deg: float = -40.0
-    arm_init_deg: float = 0.0
-    pi_dynamics: float = 2.0
-    tolerance_deg: float = 1.0
+from .config import LENGTH, ReachConfig
 
 
 class ReachTask(Task):
