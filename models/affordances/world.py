@@ -1,0 +1,32 @@
+"""The generative process of ``affordances``: the arm with a ball and a square moving in straight lines."""
+
+from __future__ import annotations
+
+from pcaif import ArmWorld, ObjectSpec
+from pcaif.bodies import proprio_noise
+
+from .config import AffordancesConfig
+from .model import OBJECTS
+
+
+def scene_plant(cfg: AffordancesConfig) -> ArmWorld:
+    """The arm with the ball and the square moving in straight lines."""
+    size = cfg.touch_radius / 2
+    objects = [
+        ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=size),
+        ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=size),
+    ]
+    noise = proprio_noise(cfg.proprio)
+    if cfg.noise_visual > 0:
+        noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
+    return ArmWorld(
+        cfg.lengths,
+        cfg.arm_init_deg,
+        limits_deg=cfg.limits_deg,
+        dt=cfg.dt,
+        objects=objects,
+        touch_radius=cfg.touch_radius,
+        noise=noise,
+        batch_size=cfg.batch_size,
+        device=cfg.device,
+    )
