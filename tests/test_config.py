@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -108,6 +109,7 @@ def test_settings_validate_names_the_dotted_field():
 
 
 def test_the_wheel_ships_every_task_and_its_config(tmp_path):
+    shutil.rmtree(ROOT / "build", ignore_errors=True)  # setuptools' staging folder: a stale one would ship removed modules
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(tmp_path), str(ROOT)],
         check=True,
@@ -117,6 +119,9 @@ def test_the_wheel_ships_every_task_and_its_config(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     for task in list_tasks():
         assert f"models/configs/{task}.yaml" in names, task
+    packages = {n.split("/")[1] for n in names if n.startswith("models/") and n.count("/") == 2}
+    modules = {n.split("/")[1].removesuffix(".py") for n in names if n.startswith("models/") and n.count("/") == 1}
+    assert not packages & modules, packages & modules  # a task is a module or a package, not both
     assert "models/configs/presets/stiff_ie.yaml" in names
     entry_points = next(n for n in names if n.endswith("entry_points.txt"))
     text = zipfile.ZipFile(wheel).read(entry_points).decode()
