@@ -24,10 +24,9 @@ class DepthEstimationTask(Task):
         return 1.1 * max([self.cfg.depth_range[1]] + [t[1] for t in self.cfg.targets])
 
     def build(self):
-        cfg = self.cfg
-        self.projection = PerspectiveProjection(cfg.eye_positions(), cfg.focal_length)
-        plant = eyes_world(cfg, self.projection)
-        self.agent = build_agent(cfg)
+        self.projection = PerspectiveProjection(self.cfg.eye_positions(), self.cfg.focal_length)
+        plant = eyes_world(self.cfg, self.projection)
+        self.agent = build_agent(self.cfg)
         return self.agent, plant
 
     def step_metrics(self, t, out, obs, info):
