@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pcaif import ArmWorld, ObjectSpec
-from pcaif.bodies import proprio_noise
+from pcaif.bodies import plant_noise
 
 from .config import AffordancesConfig
 from .model import OBJECTS
@@ -16,9 +16,7 @@ def scene_plant(cfg: AffordancesConfig) -> ArmWorld:
         ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=size),
         ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=size),
     ]
-    noise = proprio_noise(cfg.proprio)
-    if cfg.noise_visual > 0:
-        noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
+    noise = plant_noise(cfg.proprio, cfg.noise_visual, ("hand", *OBJECTS))
     return ArmWorld(
         cfg.lengths,
         cfg.arm_init_deg,

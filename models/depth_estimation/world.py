@@ -9,7 +9,7 @@ import math
 
 import torch
 
-from pcaif.bodies import proprio_noise
+from pcaif.bodies import plant_noise
 from pcaif.hierarchy import PerspectiveProjection
 from pcaif.plants.eyes import BinocularEyes
 
@@ -30,9 +30,7 @@ def draw_targets(cfg: DepthEstimationConfig) -> torch.Tensor:
 
 def eyes_world(cfg: DepthEstimationConfig, projection: PerspectiveProjection) -> BinocularEyes:
     """The eyes of ``projection`` at ``init_deg`` on the targets of :func:`draw_targets`, with image noise ``noise_image``."""
-    noise = proprio_noise(cfg.proprio)
-    if cfg.noise_image > 0:
-        noise["image"] = cfg.noise_image
+    noise = plant_noise(cfg.proprio, cfg.noise_image, ["image"])
     return BinocularEyes(
         projection, draw_targets(cfg), cfg.init_deg, limit_deg=cfg.limit_deg, dt=cfg.dt, noise=noise, device=cfg.device
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from pcaif import ArmWorld, ObjectSpec
-from pcaif.bodies import proprio_noise
+from pcaif.bodies import plant_noise
 from pcaif.plants import Observation, PlantWrapper
 
 from .config import OBJECTS, DynamicInferenceConfig
@@ -55,9 +55,7 @@ def driven_arm(cfg: DynamicInferenceConfig) -> DrivenArm:
         ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=10.0),
         ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=10.0),
     ]
-    noise = proprio_noise(cfg.proprio)
-    if cfg.noise_visual > 0:
-        noise.update({k: cfg.noise_visual for k in ("hand", *OBJECTS)})
+    noise = plant_noise(cfg.proprio, cfg.noise_visual, ("hand", *OBJECTS))
     world = ArmWorld(
         [cfg.length],
         [cfg.arm_init_deg],

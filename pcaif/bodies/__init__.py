@@ -16,7 +16,7 @@ from .ie_arm import (
     ie_proprio,
     scene_specs,
 )
-from .proprio import ProprioSettings, proprio_noise, proprio_pathway, select_self
+from .proprio import ProprioSettings, plant_noise, proprio_noise, proprio_pathway, select_self
 
 __all__ = [
     "OBSTACLE_RADIUS",
@@ -32,6 +32,7 @@ __all__ = [
     "RepulsionSettings",
     "VisionSettings",
     "build_ie_arm",
+    "plant_noise",
     "ie_proprio",
     "proprio_noise",
     "proprio_pathway",

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import torch
 
 from ..core import Likelihood, LinearActionMap, Precision, Sensor
 from ..core.settings import Settings
 
-__all__ = ["ProprioSettings", "proprio_noise", "proprio_pathway", "select_self"]
+__all__ = ["ProprioSettings", "plant_noise", "proprio_noise", "proprio_pathway", "select_self"]
 
 
 @dataclasses.dataclass
@@ -54,3 +55,12 @@ def proprio_pathway(settings: ProprioSettings, dt: float, unit: str, joints: int
 def proprio_noise(settings: ProprioSettings) -> dict[str, float]:
     """The plant's noise of the joint angles (radians), as :class:`~pcaif.ArmWorld` takes it."""
     return {"joint_angles": math.radians(settings.noise_deg)} if settings.noise_deg > 0 else {}
+
+
+def plant_noise(settings: ProprioSettings, std: float = 0.0, seen: Sequence[str] = ()) -> dict[str, float]:
+    """The plant's noise: the joint angles' (:func:`proprio_noise`) and, when ``std`` > 0, ``std`` on every
+    observation named in ``seen`` (positions, images)."""
+    noise = proprio_noise(settings)
+    if std > 0:
+        noise.update({key: std for key in seen})
+    return noise
