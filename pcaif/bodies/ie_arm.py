@@ -32,12 +32,17 @@ from ..hierarchy import (
     JointLimits,
     ObstacleDepth,
     PlanarIE,
+    PostureAttractor,
+    PostureLimits,
     PosturePath,
     PosturePlan,
     PosturePlanner,
+    PostureReach,
     Repulsion,
     SumDynamics,
+    bent_posture,
     ie_units,
+    sampled_posture,
 )
 from ..kinematics import BodySpec, LinkSpec, chain
 from ..plants import ArmWorld, ObjectSpec
@@ -53,6 +58,7 @@ __all__ = [
     "JointLimitSettings",
     "ObstacleConstraintSettings",
     "PlannerSettings",
+    "PostureSettings",
     "RepulsionSettings",
     "VisionSettings",
     "build_ie_arm",
@@ -158,6 +164,39 @@ class AttractorSettings(Settings):
     def check(self) -> None:
         self.require_positive("pi", "pi_free", "pi_orientation")
         self.require_nonnegative("gain", "max_speed")
+
+
+@dataclasses.dataclass
+class PostureSettings(Settings):
+    """The intrinsic intention (:mod:`pcaif.hierarchy.posture`): a potential posture ``θ*`` (a hidden cause of
+    the intrinsic unit) whose forward kinematics put each target's link on it, and an attractor of the angles
+    toward it. When ``enabled``, it replaces the extrinsic attractor of the targets.
+
+    Every value is dimensionless or per unit time: the reach error is in units of the link's reach, angles
+    are in radians.
+
+    Attributes:
+        enabled: reach through the potential posture instead of pulling the hand.
+        pi: precision of the reach error ``(x(θ*)ⱼ − v) / R``.
+        rate: the cause rate of ``θ*`` (how fast the inverse kinematics runs, relative to the states).
+        gain, max_speed: the attractor ``k (θ* − θ)``, no joint faster than ``max_speed`` rad per unit time.
+        pi_dynamics: ``Πₓ`` of the angles' velocity prior (the attractor).
+        pi_limits: precision of the wall that keeps ``θ*`` inside the joint limits.
+        samples: random postures among which ``θ*`` starts at the best for the initial targets (0: bent).
+    """
+
+    enabled: bool = False
+    pi: float = 1.0
+    rate: float = 1.0
+    gain: float = 0.5
+    max_speed: float = 0.3
+    pi_dynamics: float = 1.0
+    pi_limits: float = 10.0
+    samples: int = 256
+
+    def check(self) -> None:
+        self.require_positive("pi", "rate", "gain", "max_speed", "pi_dynamics")
+        self.require_nonnegative("pi_limits", "samples")
 
 
 @dataclasses.dataclass
@@ -267,7 +306,7 @@ class IEArmSettings(Settings):
             ``-1`` = last, or a link name). ``start`` may hold one position per batch element.
         obstacles: ``[{name, start, velocity, bounds, radius}]``.
         proprio: the proprioceptive pathway and its reflex arc; ie: the IE link; vision: what is seen;
-        attractor, repulsion, joint_limits, obstacle_constraint, planner: the dynamics, priors and plan.
+        attractor, posture, repulsion, joint_limits, obstacle_constraint, planner: the dynamics, priors and plan.
         reach_tolerance: distance that counts as reached (plant units).
     """
 
@@ -278,6 +317,7 @@ class IEArmSettings(Settings):
     ie: IELinkSettings = dataclasses.field(default_factory=IELinkSettings)
     vision: VisionSettings = dataclasses.field(default_factory=VisionSettings)
     attractor: AttractorSettings = dataclasses.field(default_factory=AttractorSettings)
+    posture: PostureSettings = dataclasses.field(default_factory=PostureSettings)
     repulsion: RepulsionSettings = dataclasses.field(default_factory=RepulsionSettings)
     joint_limits: JointLimitSettings = dataclasses.field(default_factory=JointLimitSettings)
     obstacle_constraint: ObstacleConstraintSettings = dataclasses.field(default_factory=ObstacleConstraintSettings)
@@ -414,6 +454,32 @@ def _obstacle_constraint(arm: IEArmSettings, ie: PlanarIE, scale: float) -> dict
     return {"obstacles": Constraint(depth, Precision(pi, name="extrinsic/obstacles"), orders=cfg.orders)}
 
 
+def _posture_intention(arm: IEArmSettings, ie: PlanarIE, body: BodySpec, target_links: list[int], starts, seed: int) -> dict:
+    """The intrinsic unit's arguments for :class:`PostureSettings`: the potential posture ``θ*`` ``(1, L)`` as its
+    hidden cause, starting at the bent posture (:func:`~pcaif.hierarchy.bent_posture`) or the best of
+    ``samples`` postures for the initial targets ``starts`` ``(B or 1, C, 2)``
+    (:func:`~pcaif.hierarchy.sampled_posture`), the reach and limit constraints on it, and the attractor of
+    the angles toward it."""
+    cfg, limits = arm.posture, torch.deg2rad(torch.tensor(body.limits_deg))
+    start = bent_posture(limits, torch.deg2rad(torch.tensor(body.init_deg)), body.parents)
+    if cfg.samples > 0:
+        generator = torch.Generator().manual_seed(seed)
+        start = sampled_posture(ie, target_links, starts[:, : len(target_links)], limits, start[None], cfg.samples, generator)
+    reach = PostureReach(ie, target_links, list(range(len(target_links))))
+    constraints = {"reach": Constraint(reach, Precision(cfg.pi, name="intrinsic/reach"))}
+    if cfg.pi_limits > 0:
+        wall = PostureLimits(limits[:, 0], limits[:, 1])
+        constraints["posture_limits"] = Constraint(wall, Precision(cfg.pi_limits, name="intrinsic/posture_limits"))
+    return {
+        "cause_shape": (1, len(body)),
+        "init_cause": start.unsqueeze(-2),  # (1, L) or (B, 1, L)
+        "cause_rate": cfg.rate,
+        "constraints": constraints,
+        "dynamics": PostureAttractor(cfg.gain, cfg.max_speed),
+        "dynamics_precision": Precision(cfg.pi_dynamics, name="intrinsic/posture"),
+    }
+
+
 def _joint_limit_prior(arm: IEArmSettings, body: BodySpec, prior: Prior | None) -> Prior | None:
     if arm.joint_limits.pi <= 0:
         return prior
@@ -457,17 +523,14 @@ def build_ie_arm(
     objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
     starts = _object_starts(arm, scale)
     plan = _plan(arm, ie, target_links[0], starts, seed) if arm.plans() else None
-    # a planned path moves the angles: the extrinsic attractor would pull the hand straight at the target
-    dynamics = _extrinsic_dynamics(arm, ie, target_links, scale, attract=plan is None)
+    reach_posture = arm.posture.enabled and bool(arm.targets) and plan is None
+    # a planned path or a potential posture moves the angles: the extrinsic attractor would pull the hand straight
+    dynamics = _extrinsic_dynamics(arm, ie, target_links, scale, attract=plan is None and not reach_posture)
     dynamics.parts.extend(paths)
-    extrinsic = {
-        "constraints": _obstacle_constraint(arm, ie, scale),
-        "likelihoods": {"vision": vision},
-        "dynamics": dynamics,
-        "dynamics_precision": _extrinsic_dynamics_precision(
-            arm, links, (target_links if plan is None else []) + [p.link for p in paths]
-        ),
-    }
+    extrinsic = {"constraints": _obstacle_constraint(arm, ie, scale), "likelihoods": {"vision": vision}}
+    if dynamics.parts or not reach_posture:  # with a potential posture and nothing else, the frames' motion is free
+        attracted = (target_links if plan is None and not reach_posture else []) + [p.link for p in paths]
+        extrinsic |= {"dynamics": dynamics, "dynamics_precision": _extrinsic_dynamics_precision(arm, links, attracted)}
     sensors = [proprio_sensor, Sensor("ends", "extrinsic", "vision", scale=1 / scale)]
     if names:  # hidden causes: the objects' positions, seen by vision
         starts = starts[0] if starts.shape[0] == 1 else starts
@@ -483,6 +546,8 @@ def build_ie_arm(
     if plan is not None:
         follower = PosturePath(plan.waypoints, arm.planner.speed, arm.planner.gain)
         follow = {"dynamics": follower, "dynamics_precision": Precision(arm.planner.pi, name="intrinsic/plan")}
+    elif reach_posture:
+        follow = _posture_intention(arm, ie, body, target_links[: len(arm.targets)], _object_starts(arm, scale), seed)
     unit_i, unit_e = ie_units(
         ie,
         torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),  # (1, L)

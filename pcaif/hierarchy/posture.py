@@ -1,0 +1,169 @@
+r"""Intentions in the intrinsic domain: a potential posture of the whole chain that puts a link on a target.
+
+The extrinsic attractor (:class:`~pcaif.hierarchy.ExtrinsicAttractor`) pulls the hand along a straight
+Cartesian line; at a stretched posture (a kinematic singularity) that pull has no component the joints can
+follow, and a target behind the base is approached through the base. The paper's alternative is an
+intention over the intrinsic domain (``eq:attr`` with a potential configuration): here that configuration
+is a hidden cause ``θ*`` of the intrinsic unit, inferred like any cause by descending the free energy,
+
+* :class:`PostureReach`, a :class:`~pcaif.Constraint`: the forward kinematics of ``θ*`` put link ``j`` on
+  target ``c``, ``ε = (x(θ*)ⱼ − v_c) / R`` (``R`` the reach of link ``j``, so that the error and its
+  precision are dimensionless and one precision serves every body);
+* :class:`PostureLimits`, a :class:`~pcaif.Constraint`: ``θ*`` inside the joint limits;
+
+and :class:`PostureAttractor` is the intrinsic unit's dynamics, ``f(θ, θ*) = k (θ* − θ)`` capped at a joint
+speed: the angles move straight in joint space, so the arm folds on its way instead of the hand pulling it
+through a singularity. ``θ*`` starts at a bent posture (:func:`bent_posture`), away from the singular
+stretched ones, and follows a moving target continuously.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from .ie import PlanarIE
+
+__all__ = ["PostureAttractor", "PostureLimits", "PostureReach", "bent_posture", "link_reach", "sampled_posture"]
+
+
+def link_reach(ie: PlanarIE, link: int) -> float:
+    """The sum of the lengths from the base to the end of ``link``: how far it can reach."""
+    ancestors = ie.body.ancestors[link]  # (L,) 1 on the link and its ancestors
+    return float((ancestors * ie.lengths.detach().cpu()).sum())
+
+
+def bent_posture(limits: torch.Tensor, root: torch.Tensor | Sequence[float], parents: Sequence[int]) -> torch.Tensor:
+    """A posture away from the singular (stretched) ones, where a potential posture starts.
+
+    Every non-root joint bends by ``2π / (n + 1)`` (``n`` the number of links on the longest chain), so a
+    chain curls toward a regular polygon and its end lies well inside the workspace; roots keep ``root``.
+    Each angle is then clipped into ``limits`` ``(L, 2)`` (radians); where the limits exclude the bend, the
+    joint takes the middle of its range.
+
+    Returns:
+        ``(L,)`` radians.
+    """
+    limits = torch.as_tensor(limits, dtype=torch.get_default_dtype())
+    depth = 1
+    for j in range(len(parents)):  # the longest chain
+        n, k = 1, parents[j]
+        while k != -1:
+            n, k = n + 1, parents[k]
+        depth = max(depth, n)
+    bend = torch.full((len(parents),), 2 * math.pi / (depth + 1))
+    posture = torch.where(torch.tensor(parents) == -1, torch.as_tensor(root, dtype=bend.dtype), bend)
+    lo, hi = limits[:, 0], limits[:, 1]
+    middle = 0.5 * (lo + hi)
+    inside = (posture >= lo) & (posture <= hi)
+    return torch.where(inside, posture, torch.where(hi - lo > 0.2, posture.clamp(lo + 0.1, hi - 0.1), middle))
+
+
+def sampled_posture(
+    ie: PlanarIE,
+    links: Sequence[int],
+    targets: torch.Tensor,
+    limits: torch.Tensor,
+    candidates: torch.Tensor,
+    samples: int,
+    generator: torch.Generator,
+) -> torch.Tensor:
+    """Where each agent's potential posture starts: of ``candidates`` ``(N, L)`` and ``samples`` postures drawn
+    uniformly inside ``limits`` ``(L, 2)`` (each clipped to ±π), the one whose links come closest to their
+    targets ``(B, C', 2)`` (a sum of squared distances over the reach of each link).
+
+    Gradient descent on the reach error alone finds the nearest local minimum, and with joint limits that
+    may be a posture pressed against a limit on the wrong side; starting from the best of a few hundred
+    postures (one batched forward kinematics) puts it in the right basin.
+
+    Returns:
+        ``(B, L)`` radians.
+    """
+    lo, hi = limits[:, 0].clamp_min(-math.pi), limits[:, 1].clamp_max(math.pi)
+    drawn = lo + torch.rand((samples, len(lo)), generator=generator, dtype=lo.dtype) * (hi - lo)
+    postures = torch.cat([candidates.to(drawn), drawn])  # (N, L)
+    with torch.no_grad():
+        ends = ie.chain_from_angles(postures.to(ie.lengths))[..., :2][:, list(links)]  # (N, C', 2)
+        reach = torch.tensor([link_reach(ie, j) for j in links], dtype=ends.dtype)
+        cost = (((ends.unsqueeze(0) - targets.to(ends).unsqueeze(1)) / reach.unsqueeze(-1)) ** 2).sum((-1, -2))  # (B, N)
+    return postures[cost.argmin(dim=1)]
+
+
+class PostureReach(nn.Module):
+    r"""``ε = (x(θ*)ⱼ − v_c) / R_j`` for each target ``c`` and its link ``j``: the error of a :class:`~pcaif.Constraint`.
+
+    ``θ*`` is the intrinsic unit's hidden cause ``(B, Kv, E, L)`` (its 0th order, of ``entity``), ``v`` the
+    extrinsic unit's causes ``(B, Kv, C, 2)``, taken as given (detached): the intention moves the posture,
+    not the belief about the target. ``x(θ*)`` is the forward kinematics of the same
+    :class:`~pcaif.hierarchy.PlanarIE` as the IE link (learned lengths or weights included).
+
+    Args:
+        ie: the body's transformations.
+        links: the link of each target; causes: the extrinsic cause of each target.
+        intrinsic, extrinsic: the units' names.
+    """
+
+    def __init__(
+        self,
+        ie: PlanarIE,
+        links: Sequence[int],
+        causes: Sequence[int],
+        intrinsic: str = "intrinsic",
+        extrinsic: str = "extrinsic",
+        entity: int = 0,
+    ):
+        super().__init__()
+        if len(links) != len(causes) or not links:
+            raise ValueError(f"posture reach: one link per target cause, got links {list(links)} and causes {list(causes)}")
+        self.ie, self.intrinsic, self.extrinsic, self.entity = ie, intrinsic, extrinsic, entity
+        self.register_buffer("links", torch.tensor(list(links)))
+        self.register_buffer("causes", torch.tensor(list(causes)))
+        self.register_buffer("reach", torch.tensor([link_reach(ie, j) for j in links]))
+
+    def forward(self, beliefs) -> torch.Tensor:
+        posture = beliefs[self.intrinsic][1][:, 0, self.entity]  # (B, L)
+        target = beliefs[self.extrinsic][1][:, 0].index_select(1, self.causes).detach()  # (B, C', 2)
+        ends = self.ie.chain_from_angles(posture)[..., :2].index_select(1, self.links)  # (B, C', 2)
+        return (ends - target) / self.reach.to(ends).unsqueeze(-1)
+
+
+class PostureLimits(nn.Module):
+    """``ε = θ* − clamp(θ*, lo, hi)``: the potential posture inside the joint limits (a one-sided wall)."""
+
+    def __init__(self, lower: torch.Tensor, upper: torch.Tensor, unit: str = "intrinsic"):
+        super().__init__()
+        self.register_buffer("lower", torch.as_tensor(lower, dtype=torch.get_default_dtype()))
+        self.register_buffer("upper", torch.as_tensor(upper, dtype=torch.get_default_dtype()))
+        self.unit = unit
+
+    def forward(self, beliefs) -> torch.Tensor:
+        posture = beliefs[self.unit][1][:, 0]  # (B, E, L)
+        return posture - torch.minimum(torch.maximum(posture, self.lower), self.upper)
+
+
+class PostureAttractor(nn.Module):
+    r"""The intrinsic unit's dynamics ``f(θ, θ*) = k (θ* − θ) · min(1, s / (k ‖θ* − θ‖_∞))``.
+
+    The angles move toward the potential posture ``θ*`` (taken as given: the dynamics do not pull the
+    intention back toward the current posture) along a straight line in joint space, no joint faster than
+    ``s`` radians per unit time.
+
+    Args:
+        gain: ``k`` (per unit time); max_speed: ``s`` (``None``: linear).
+    """
+
+    def __init__(self, gain: float, max_speed: float | None = None):
+        super().__init__()
+        if gain <= 0 or (max_speed is not None and max_speed <= 0):
+            raise ValueError(f"posture attractor: gain and max_speed must be > 0, got {gain}, {max_speed}")
+        self.gain, self.max_speed = gain, max_speed
+
+    def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        pull = self.gain * (v[:, 0].detach() - x)  # (B, E, L)
+        if self.max_speed is None:
+            return pull
+        fastest = pull.abs().amax(dim=-1, keepdim=True)
+        return pull * (self.max_speed / fastest.clamp_min(self.max_speed))
