@@ -16,6 +16,7 @@ from .ie_arm import (
     ie_proprio,
     scene_specs,
 )
+from .mujoco import MujocoBody, body_from_mujoco  # noqa: F401 (mujoco is imported on use)
 from .proprio import ProprioSettings, plant_noise, proprio_noise, proprio_pathway, select_self
 
 __all__ = [

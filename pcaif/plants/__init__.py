@@ -3,6 +3,7 @@
 from .arm import ArmWorld
 from .base import Observation, Plant
 from .eyes import BinocularEyes
+from .gym import GymPlant, reacher_observation  # noqa: F401 (gymnasium is imported on use)
 from .objects import MovingObjects, ObjectSpec
 from .wrapper import PlantWrapper
 
