@@ -232,6 +232,9 @@ def test_state_dict_replays_the_run():
     state["last_observation"]["target"] += 1.0
     with pytest.raises(RuntimeError, match="did not reproduce"):
         resumed.load_state_dict(state)
+    unseeded = GymPlant("Reacher-v5", 3, seed=None, observation=reacher_observation)
+    with pytest.raises(NotImplementedError, match="never reset with a seed"):
+        resumed.load_state_dict(unseeded.state_dict())
 
 
 @pytest.mark.parametrize(

@@ -90,7 +90,8 @@ class GymPlant:
     Args:
         env: a registered id (``"Reacher-v5"``) or a ``gymnasium.vector.VectorEnv``.
         num_envs: the batch size ``B`` (default 1; for a given env, its ``num_envs``).
-        seed: the seed of the first reset, done on construction.
+        seed: the seed of the first reset, done on construction (``None``: unseeded, and then
+            :meth:`load_state_dict` cannot replay the run until a seeded reset).
         observation: maps the raw batched observation to ``{key: (B, …) array}`` (e.g.
             :func:`reacher_observation`); default ``{"observation": obs}`` (a ``Dict`` space keeps its keys).
         env_kwargs: keyword arguments of the environment (``gymnasium.make_vec(env, **env_kwargs)``).
@@ -130,6 +131,8 @@ class GymPlant:
         self.device = torch.device("cpu") if device is None else torch.device(device)
         self.dtype = dtype or torch.get_default_dtype()
         self._action = _ActionSpace(env.single_action_space, self.batch_size)
+        self._seed: int | None = None  # of the last seeded reset; the actions since are in _log, one list a reset
+        self._log: list[list[np.ndarray]] = [[]]
         self.reset(seed)
 
     # ------------------------------------------------------------------ the Plant protocol
@@ -164,11 +167,16 @@ class GymPlant:
 
         Raises:
             ValueError: the state is of another batch size.
+            NotImplementedError: the saved run was never reset with a seed, so it cannot be replayed.
             RuntimeError: the replay ended on other observations than the saved ones (the env is not
                 deterministic given its seeds and actions, or is another env).
         """
         if state["batch_size"] != self.batch_size:
             raise ValueError(f"GymPlant: the state is of batch size {state['batch_size']}, this plant's is {self.batch_size}")
+        if state["seed"] is None:
+            raise NotImplementedError(
+                "GymPlant: the saved run was never reset with a seed; a simulator's state cannot be restored"
+            )
         self.reset(state["seed"])
         for k, segment in enumerate(state["actions"]):
             if k:
