@@ -10,6 +10,7 @@ from .ie_arm import (
     JointLimitSettings,
     ObstacleConstraintSettings,
     PlannerSettings,
+    PostureSettings,
     RepulsionSettings,
     VisionSettings,
     build_ie_arm,
@@ -17,10 +18,11 @@ from .ie_arm import (
     scene_specs,
 )
 from .mujoco import MujocoBody, body_from_mujoco  # noqa: F401 (mujoco is imported on use)
-from .proprio import ProprioSettings, plant_noise, proprio_noise, proprio_pathway, select_self
+from .proprio import ActuatorSettings, ProprioSettings, plant_noise, proprio_noise, proprio_pathway, select_self
 
 __all__ = [
     "OBSTACLE_RADIUS",
+    "ActuatorSettings",
     "AttractorSettings",
     "BodySettings",
     "IEArm",
@@ -29,6 +31,7 @@ __all__ = [
     "JointLimitSettings",
     "ObstacleConstraintSettings",
     "PlannerSettings",
+    "PostureSettings",
     "ProprioSettings",
     "RepulsionSettings",
     "VisionSettings",

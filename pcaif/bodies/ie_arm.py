@@ -45,8 +45,8 @@ from ..hierarchy import (
     sampled_posture,
 )
 from ..kinematics import BodySpec, LinkSpec, chain
-from ..plants import ArmWorld, ObjectSpec
-from .proprio import ProprioSettings, proprio_noise, proprio_pathway
+from ..plants import ArmWorld, ObjectSpec, TorqueArm
+from .proprio import ActuatorSettings, ProprioSettings, proprio_noise, proprio_pathway
 
 __all__ = [
     "OBSTACLE_RADIUS",
@@ -305,7 +305,8 @@ class IEArmSettings(Settings):
         targets: ``[{name, start, velocity, bounds, link}]``: objects to reach with link ``link`` (an index,
             ``-1`` = last, or a link name). ``start`` may hold one position per batch element.
         obstacles: ``[{name, start, velocity, bounds, radius}]``.
-        proprio: the proprioceptive pathway and its reflex arc; ie: the IE link; vision: what is seen;
+        proprio: the proprioceptive pathway and its reflex arc; actuator: what the commands drive (velocities
+        or torques); ie: the IE link; vision: what is seen;
         attractor, posture, repulsion, joint_limits, obstacle_constraint, planner: the dynamics, priors and plan.
         reach_tolerance: distance that counts as reached (plant units).
     """
@@ -314,6 +315,7 @@ class IEArmSettings(Settings):
     targets: list[dict] = dataclasses.field(default_factory=list)
     obstacles: list[dict] = dataclasses.field(default_factory=list)
     proprio: ProprioSettings = dataclasses.field(default_factory=ie_proprio)
+    actuator: ActuatorSettings = dataclasses.field(default_factory=ActuatorSettings)
     ie: IELinkSettings = dataclasses.field(default_factory=IELinkSettings)
     vision: VisionSettings = dataclasses.field(default_factory=VisionSettings)
     attractor: AttractorSettings = dataclasses.field(default_factory=AttractorSettings)
@@ -515,9 +517,9 @@ def build_ie_arm(
     body, scale, dt = arm.body.spec(), arm.body.unit_length(), integrator.dt
     intrinsic_prior = _joint_limit_prior(arm, body, intrinsic_prior)
     ie = PlanarIE(BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]))
-    links, names = len(body), arm.object_names()
+    links, names, torque = len(body), arm.object_names(), arm.actuator.kind == "torque"
     target_links = arm.target_links() + [-1] * len(arm.obstacles)
-    proprio, proprio_sensor, action_map = proprio_pathway(arm.proprio, dt, "intrinsic", links)
+    proprio, proprio_sensor, action_map = proprio_pathway(arm.proprio, dt, "intrinsic", links, arm.actuator)
     vision = Likelihood(lambda x, v: x[:, 0, :, :2], Precision(arm.vision.pi_links, name="extrinsic/vision"), linear=True)
     pi_objects = torch.tensor([arm.vision.pi_objects, arm.vision.pi_objects_vel]).view(2, 1, 1)
     objects = Likelihood(lambda x, v: v[:, 0], Precision(pi_objects, name="extrinsic/objects"), linear=True)
@@ -553,7 +555,7 @@ def build_ie_arm(
         torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),  # (1, L)
         Precision(arm.ie.pi_extrinsic, name="extrinsic/ie"),
         link_orders=arm.ie.link_orders,
-        intrinsic={"likelihoods": {"proprio": proprio}, "prior_x": intrinsic_prior} | follow,
+        intrinsic={"likelihoods": {"proprio": proprio}, "prior_x": intrinsic_prior, "orders": 3 if torque else 2} | follow,
         extrinsic=extrinsic,
         batch_size=batch_size,
     )
@@ -565,7 +567,10 @@ def build_ie_arm(
         dt_action=arm.proprio.dt_action,
         substeps=integrator.substeps,
     )
-    plant = ArmWorld.from_body(
-        body, dt=dt, objects=scene_specs(arm), noise=proprio_noise(arm.proprio), batch_size=batch_size, device=device
-    )
+    world = {"objects": scene_specs(arm), "noise": proprio_noise(arm.proprio), "batch_size": batch_size, "device": device}
+    if torque:
+        constants = arm.actuator.constants(links)
+        plant = TorqueArm.from_body(body, dt=dt, torque_limit=arm.actuator.bound(), **constants, **world)
+    else:
+        plant = ArmWorld.from_body(body, dt=dt, **world)
     return IEArm(agent, plant, target_links)

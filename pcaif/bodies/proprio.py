@@ -8,10 +8,53 @@ from collections.abc import Sequence
 
 import torch
 
-from ..core import Likelihood, LinearActionMap, Precision, Sensor
-from ..core.settings import Settings
+from ..core import Likelihood, LinearActionMap, Precision, Sensor, TorqueActionMap
+from ..core.settings import ConfigError, Settings
 
-__all__ = ["ProprioSettings", "plant_noise", "proprio_noise", "proprio_pathway", "select_self"]
+__all__ = ["ActuatorSettings", "ProprioSettings", "plant_noise", "proprio_noise", "proprio_pathway", "select_self"]
+
+ACTUATORS = ("velocity", "torque")
+
+
+@dataclasses.dataclass
+class ActuatorSettings(Settings):
+    """What the commands drive: joint velocities, or torques of joints ``I θ̈ = g a − b θ̇``.
+
+    The plant's constants as declared to the agent (:class:`~pcaif.TorqueActionMap`) and, for a simulated
+    arm, as the plant (:class:`~pcaif.plants.TorqueArm`) has them; per joint, or one value for all.
+
+    Attributes:
+        kind: ``velocity`` or ``torque``.
+        inertia, damping, gear: of each torque joint (empty: 1, 0.5 and 1).
+        limit: bound of ``|a|`` (0: none; a torque joint's default is 1).
+    """
+
+    kind: str = "velocity"
+    inertia: list[float] = dataclasses.field(default_factory=list)
+    damping: list[float] = dataclasses.field(default_factory=list)
+    gear: list[float] = dataclasses.field(default_factory=list)
+    limit: float = 0.0
+
+    def check(self) -> None:
+        if self.kind not in ACTUATORS:
+            raise ConfigError(f"kind must be one of {list(ACTUATORS)}, got '{self.kind}'")
+        self.require_nonnegative("limit")
+
+    def constants(self, joints: int) -> dict[str, list[float]]:
+        """``{inertia, damping, gear}`` for ``joints`` joints (defaults filled in, one value spread)."""
+        out = {}
+        for name, default in (("inertia", 1.0), ("damping", 0.5), ("gear", 1.0)):
+            values = getattr(self, name) or [default]
+            if len(values) not in (1, joints):
+                raise ConfigError(f"{name}: one value or one per joint ({joints}), got {len(values)}")
+            out[name] = list(values) * (joints if len(values) == 1 else 1)
+        return out
+
+    def bound(self) -> float | None:
+        """The command bound, ``None`` for none."""
+        if self.limit > 0:
+            return self.limit
+        return 1.0 if self.kind == "torque" else None
 
 
 @dataclasses.dataclass
@@ -40,15 +83,23 @@ def select_self(x: torch.Tensor, v=None) -> torch.Tensor:
     return x[:, 0] if x.dim() == 3 else x
 
 
-def proprio_pathway(settings: ProprioSettings, dt: float, unit: str, joints: int):
+def proprio_pathway(settings: ProprioSettings, dt: float, unit: str, joints: int, actuator: ActuatorSettings | None = None):
     """``(likelihood, sensor, action map)`` of ``joints`` angles of ``unit`` observed with their velocities.
 
-    The reflex arc is velocity control: ``o_{t+1} = o_t + dt a`` and ``o' = a``, so ``∂õ_p/∂a = [dt, 1]``.
+    For velocity control (the default) ``o_{t+1} = o_t + dt a`` and ``o' = a``, so ``∂õ_p/∂a = [dt, 1]``; for
+    torque control the action map is a :class:`~pcaif.TorqueActionMap` of the ``actuator``'s constants (the
+    unit then needs three orders).
     """
     pi = torch.tensor([settings.pi, settings.pi_vel]).view(2, 1).expand(2, joints).clone()
     likelihood = Likelihood(select_self, Precision(pi, name=f"{unit}/proprio"), linear=True)
     sensor = Sensor(["joint_angles", "joint_velocities"], unit, "proprio", dt=dt)
-    action_map = LinearActionMap(unit, "proprio", joints, jacobian=[dt, 1.0])
+    actuator = ActuatorSettings() if actuator is None else actuator
+    if actuator.kind == "torque":
+        action_map = TorqueActionMap(
+            unit, "proprio", joints, dt=dt, precision=pi, limits=actuator.bound(), **actuator.constants(joints)
+        )
+    else:
+        action_map = LinearActionMap(unit, "proprio", joints, jacobian=[dt, 1.0], limits=actuator.bound())
     return likelihood, sensor, action_map
 
 

@@ -1,6 +1,6 @@
 """Core of pcaif: precisions, units, the agent, sensors, action maps, intentions."""
 
-from .action import ActionMap, LinearActionMap
+from .action import ActionMap, LinearActionMap, TorqueActionMap
 from .agent import Agent, StepOutput
 from .errors import DivergenceError
 from .generalized import shift, shift_by
@@ -24,6 +24,7 @@ __all__ = [
     "follow_intentions",
     "Likelihood",
     "LinearActionMap",
+    "TorqueActionMap",
     "Precision",
     "Prior",
     "Constraint",

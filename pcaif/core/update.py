@@ -82,7 +82,8 @@ class UpdateFunction:
 
     * states (``eq:hidden_update``): ``μ̃ₓ ← μ̃ₓ + δ (D μ̃ₓ − ∂F/∂μ̃ₓ)``;
     * causes (``eq:v_update``): ``μ̃ᵥ ← μ̃ᵥ + δ (D μ̃ᵥ − r ∂F/∂μ̃ᵥ)``, ``r`` the unit's ``cause_rate``;
-    * action (``eq:motor``): ``a ← a − δ_a (∂õ_p/∂a)ᵀ ∂F/∂õ_p`` through the :class:`~pcaif.ActionMap`.
+    * action (``eq:motor``): ``a ← a − δ_a (∂õ_p/∂a)ᵀ ∂F/∂õ_p`` through the :class:`~pcaif.ActionMap`
+      (:meth:`~pcaif.ActionMap.update`, clipped to its limits; a torque map recomputes the command instead).
 
     Nothing it is given is changed; the results are detached. The eager path calls it directly, the
     compiled path traces it with ``make_fx`` (the autograd call becomes part of the graph).
@@ -140,7 +141,7 @@ class UpdateFunction:
         if obs_p is not None:
             grad_o = grads.pop(0)
             grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
-            new_action = action - dt_action * self.action_map.vjp(action, grad_o)
+            new_action = self.action_map.update(action, grad_o, dt_action, wrt_beliefs, new_beliefs).detach()
         return Update(new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()})
 
     def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:

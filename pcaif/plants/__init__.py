@@ -5,6 +5,7 @@ from .base import Observation, Plant
 from .eyes import BinocularEyes
 from .gym import GymPlant, reacher_observation  # noqa: F401 (gymnasium is imported on use)
 from .objects import MovingObjects, ObjectSpec
+from .torque import TorqueArm
 from .wrapper import PlantWrapper
 
-__all__ = ["ArmWorld", "BinocularEyes", "MovingObjects", "ObjectSpec", "Observation", "Plant", "PlantWrapper"]
+__all__ = ["ArmWorld", "BinocularEyes", "MovingObjects", "ObjectSpec", "Observation", "Plant", "PlantWrapper", "TorqueArm"]
