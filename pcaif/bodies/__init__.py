@@ -16,6 +16,7 @@ from .ie_arm import (
     build_ie_arm,
     ie_proprio,
     scene_specs,
+    start_at,
 )
 from .mujoco import MujocoBody, body_from_mujoco  # noqa: F401 (mujoco is imported on use)
 from .proprio import ActuatorSettings, ProprioSettings, plant_noise, proprio_noise, proprio_pathway, select_self
@@ -42,4 +43,5 @@ __all__ = [
     "proprio_pathway",
     "scene_specs",
     "select_self",
+    "start_at",
 ]

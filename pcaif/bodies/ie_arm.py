@@ -26,6 +26,7 @@ import torch
 from torch import nn
 
 from ..core import Agent, Constraint, Likelihood, Precision, Prior, Sensor, SensorMap
+from ..core.errors import check_tensor
 from ..core.settings import ConfigError, IntegratorSettings, Settings
 from ..hierarchy import (
     ExtrinsicAttractor,
@@ -64,6 +65,7 @@ __all__ = [
     "build_ie_arm",
     "ie_proprio",
     "scene_specs",
+    "start_at",
 ]
 
 OBSTACLE_RADIUS = 30.0  #: an obstacle's radius (plant units) when its spec gives none
@@ -574,3 +576,20 @@ def build_ie_arm(
     else:
         plant = ArmWorld.from_body(body, dt=dt, **world)
     return IEArm(agent, plant, target_links)
+
+
+def start_at(agent: Agent, angles: torch.Tensor) -> None:
+    """Start an IE arm's beliefs at observed joint angles: the intrinsic unit's 0th order at ``angles``
+    ``(B, L)`` (radians), its motion at rest, the extrinsic frames at their forward kinematics (consistent, so
+    the IE link starts without error). The causes (targets, a potential posture) are kept.
+
+    Raises:
+        ValueError: ``angles`` is not a finite ``(B, L)`` tensor for this agent's batch and body; nothing is changed.
+    """
+    unit_i, unit_e = agent.units["intrinsic"], agent.units["extrinsic"]
+    check_tensor("start_at: angles", angles, (agent.batch_size, unit_i.state_shape[-1]))
+    mu_i = torch.zeros_like(unit_i.mu_x)
+    mu_i[:, 0, 0] = angles.to(mu_i)
+    mu_e = torch.zeros_like(unit_e.mu_x)
+    mu_e[:, 0] = unit_e.prior_x.link.ie.chain_from_angles(mu_i[:, 0]).detach()
+    agent.set_beliefs({"intrinsic": (mu_i, None), "extrinsic": (mu_e, None)})

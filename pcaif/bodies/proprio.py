@@ -27,6 +27,7 @@ class ActuatorSettings(Settings):
         kind: ``velocity`` or ``torque``.
         inertia, damping, gear: of each torque joint (empty: 1, 0.5 and 1).
         limit: bound of ``|a|`` (0: none; a torque joint's default is 1).
+        response_steps: plant steps in which a torque joint corrects a proprioceptive error.
     """
 
     kind: str = "velocity"
@@ -34,8 +35,10 @@ class ActuatorSettings(Settings):
     damping: list[float] = dataclasses.field(default_factory=list)
     gear: list[float] = dataclasses.field(default_factory=list)
     limit: float = 0.0
+    response_steps: float = 2.0
 
     def check(self) -> None:
+        self.require_positive("response_steps")
         if self.kind not in ACTUATORS:
             raise ConfigError(f"kind must be one of {list(ACTUATORS)}, got '{self.kind}'")
         self.require_nonnegative("limit")
@@ -96,7 +99,14 @@ def proprio_pathway(settings: ProprioSettings, dt: float, unit: str, joints: int
     actuator = ActuatorSettings() if actuator is None else actuator
     if actuator.kind == "torque":
         action_map = TorqueActionMap(
-            unit, "proprio", joints, dt=dt, precision=pi, limits=actuator.bound(), **actuator.constants(joints)
+            unit,
+            "proprio",
+            joints,
+            dt=dt,
+            precision=pi,
+            limits=actuator.bound(),
+            response_steps=actuator.response_steps,
+            **actuator.constants(joints),
         )
     else:
         action_map = LinearActionMap(unit, "proprio", joints, jacobian=[dt, 1.0], limits=actuator.bound())

@@ -130,6 +130,25 @@ class Agent(ResizableBuffers):
         return {name: (u._buffers["mu_x"], u._buffers["mu_v"]) for name, u in self.units.items()}
 
     def set_beliefs(self, beliefs: Beliefs) -> None:
+        """Store ``{unit: (μ̃ₓ, μ̃ᵥ or None)}`` (detached); ``None`` keeps a unit's causes.
+
+        Raises:
+            ValueError: an unknown unit, a tensor whose shape differs from the stored beliefs' (batch
+                included), or NaN/Inf; raised before anything is stored.
+        """
+        for name, pair in beliefs.items():
+            if name not in self.units:
+                raise ValueError(f"set_beliefs: unknown unit '{name}' (units: {sorted(self.units)})")
+            for what, new, old in zip(("mu_x", "mu_v"), pair, (self.units[name].mu_x, self.units[name].mu_v), strict=True):
+                if new is None:
+                    continue
+                if old is None or tuple(new.shape) != tuple(old.shape):
+                    expected = None if old is None else tuple(old.shape)
+                    raise ValueError(f"set_beliefs: unit '{name}' {what} has shape {tuple(new.shape)}, expected {expected}")
+                check_tensor(f"set_beliefs: unit '{name}' {what}", new)
+        self._store_beliefs(beliefs)
+
+    def _store_beliefs(self, beliefs: Beliefs) -> None:
         for name, (mu_x, mu_v) in beliefs.items():
             buffers = self.units[name]._buffers  # beliefs are buffers: stored without nn.Module.__setattr__'s search
             buffers["mu_x"] = mu_x.detach()
@@ -248,7 +267,7 @@ class Agent(ResizableBuffers):
         if not new_finite:
             self._raise_divergence(update)
         self._check_update(update)
-        self.set_beliefs(update.beliefs)
+        self._store_beliefs(update.beliefs)
         if update.action is not None:
             self._buffers["action"] = update.action  # a buffer, stored as set_beliefs stores the beliefs
         self.sensors.commit(pending)
