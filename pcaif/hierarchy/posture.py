@@ -121,13 +121,14 @@ class PostureReach(nn.Module):
         self.ie, self.intrinsic, self.extrinsic, self.entity = ie, intrinsic, extrinsic, entity
         self.register_buffer("links", torch.tensor(list(links)))
         self.register_buffer("causes", torch.tensor(list(causes)))
-        self.register_buffer("reach", torch.tensor([link_reach(ie, j) for j in links]))
+        self.register_buffer("chains", ie.body.ancestors[list(links)].clone())  # (C', L): each link and its ancestors
 
     def forward(self, beliefs) -> torch.Tensor:
         posture = beliefs[self.intrinsic][1][:, 0, self.entity]  # (B, L)
         target = beliefs[self.extrinsic][1][:, 0].index_select(1, self.causes).detach()  # (B, C', 2)
         ends = self.ie.chain_from_angles(posture)[..., :2].index_select(1, self.links)  # (B, C', 2)
-        return (ends - target) / self.reach.to(ends).unsqueeze(-1)
+        reach = self.chains.to(ends) @ self.ie.lengths.to(ends)  # (C',): follows learned lengths
+        return (ends - target) / reach.unsqueeze(-1)
 
 
 class PostureLimits(nn.Module):

@@ -44,11 +44,18 @@ class TorqueArm(ArmWorld):
         for name, value in (("inertia", inertia), ("damping", damping), ("gear", gear)):
             t = torch.as_tensor(value, dtype=self.lengths.dtype, device=self.lengths.device).expand(joints).clone()
             if not bool(torch.isfinite(t).all()) or bool((t < 0).any()) or (name != "damping" and bool((t == 0).any())):
-                raise ValueError(f"torque arm: {name} must be {'>= 0' if name == 'damping' else '> 0'} for each of {joints} joints, got {value}")
+                raise ValueError(
+                    f"torque arm: {name} must be {'>= 0' if name == 'damping' else '> 0'} for each of {joints} joints, got {value}"
+                )
             as_joint[name] = t
         if not torque_limit > 0:
             raise ValueError(f"torque arm: torque_limit must be > 0, got {torque_limit}")
-        self.inertia, self.damping, self.gear, self.torque_limit = as_joint["inertia"], as_joint["damping"], as_joint["gear"], torque_limit
+        self.inertia, self.damping, self.gear, self.torque_limit = (
+            as_joint["inertia"],
+            as_joint["damping"],
+            as_joint["gear"],
+            torque_limit,
+        )
 
     def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]:
         if action is None:

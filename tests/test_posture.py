@@ -1,0 +1,118 @@
+"""The intrinsic-domain reaching intention (``pcaif.hierarchy.posture``), against analytic kinematics, and the
+observation-started reset of an IE arm.
+
+Oracles: the posture's reach error against ``tree_forward_kinematics`` (an independent forward kinematics);
+the bent posture's closed form; reaching from the singular stretched posture, where the hand attractor's
+pull has no component the joints can follow (``Jᵀ e = 0`` exactly).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from common import EXACT, assert_close
+
+from pcaif.bodies import BodySettings, IEArmSettings, PostureSettings, build_ie_arm, start_at
+from pcaif.hierarchy import PlanarIE, PostureReach, bent_posture, sampled_posture
+from pcaif.kinematics import chain, tree_forward_kinematics
+from pcaif.rollout import rollout
+
+
+def test_bent_posture_bends_every_non_root_joint_by_a_polygon_angle():
+    limits = torch.tensor([[-math.pi, math.pi]] * 4, dtype=torch.float64)
+    posture = bent_posture(limits, torch.tensor([0.3] * 4), [-1, 0, 1, 2])
+    assert_close(
+        posture.double(),
+        torch.tensor([0.3, 0.4 * math.pi, 0.4 * math.pi, 0.4 * math.pi], dtype=torch.float64),
+        {"rtol": 1e-6, "atol": 1e-6},
+    )
+    # a limit that excludes the bend: clipped 0.1 inside it
+    narrow = torch.tensor([[-math.pi, math.pi], [-0.5, 0.5]])
+    assert bent_posture(narrow, torch.tensor([0.0, 0.0]), [-1, 0])[1] == pytest.approx(0.4)
+
+
+def test_posture_reach_error_is_forward_kinematics_minus_target_over_the_reach():
+    torch.manual_seed(0)
+    lengths = [1.0, 0.7, 1.3]
+    ie = PlanarIE(chain(lengths)).double()
+    posture = torch.randn(5, 1, 1, 3, dtype=torch.float64)  # (B, Kv, E, L)
+    targets = torch.randn(5, 1, 2, 2, dtype=torch.float64)  # (B, Kv, C, 2)
+    beliefs = {"intrinsic": (None, posture), "extrinsic": (None, targets)}
+    error = PostureReach(ie, links=[2, 1], causes=[0, 1])(beliefs)  # (B, 2, 2)
+    lengths_t = ie.lengths.detach()  # the model's lengths (stored as float32 logs)
+    ends = tree_forward_kinematics(posture[:, 0, 0], lengths_t, chain(lengths).ancestors.double())[1]
+    expected = torch.stack(
+        [(ends[:, 2] - targets[:, 0, 0]) / lengths_t.sum(), (ends[:, 1] - targets[:, 0, 1]) / lengths_t[:2].sum()], dim=1
+    )
+    assert_close(error, expected, EXACT)
+
+
+def test_sampled_posture_starts_at_the_candidate_that_reaches():
+    lengths = [1.0, 1.0]
+    ie = PlanarIE(chain(lengths)).double()
+    solution = torch.tensor([[0.4, 1.1]], dtype=torch.float64)
+    target = tree_forward_kinematics(solution, torch.tensor(lengths, dtype=torch.float64), chain(lengths).ancestors.double())[1][
+        :, -1
+    ]
+    limits = torch.tensor([[-math.pi, math.pi]] * 2, dtype=torch.float64)
+    start = sampled_posture(ie, [1], target[:, None], limits, solution, 16, torch.Generator().manual_seed(0))
+    assert_close(start, solution, EXACT)
+
+
+def _reach(targets, posture: bool, steps: int = 300) -> float:
+    """Final hand–target distance over the reach, a 3-link chain started stretched along +x."""
+    arm = IEArmSettings(
+        body=BodySettings(lengths=[100.0, 100.0, 100.0], init_deg=[0.0, 0.0, 0.0]),
+        targets=[{"name": "ball", "start": targets}],
+        posture=PostureSettings(enabled=posture),
+    )
+    built = build_ie_arm(arm)
+    rollout(built.agent, built.plant, steps, seed=0, progress=False)
+    return float((built.plant.last_observation["hand"][0] - torch.tensor(targets)).norm()) / 300.0
+
+
+@pytest.mark.parametrize("target", [[180.0, 0.0], [-150.0, 20.0]], ids=["on the stretched line", "behind the base"])
+def test_reaching_through_the_potential_posture_leaves_the_singular_start(target):
+    assert _reach(target, posture=True) < 0.05
+
+
+def test_the_hand_attractor_stalls_at_the_singular_start():
+    # the straight pull toward a target on the stretched arm's own line has no component along any joint's motion
+    assert _reach([180.0, 0.0], posture=False, steps=150) > 0.3
+
+
+def test_start_at_puts_the_beliefs_at_the_observed_posture_with_a_consistent_chain():
+    arm = IEArmSettings(
+        body=BodySettings(lengths=[100.0, 80.0], init_deg=[20.0, 30.0]), targets=[{"name": "ball", "start": [90.0, 60.0]}]
+    )
+    agent = build_ie_arm(arm, batch_size=3).agent
+    angles = torch.tensor([[0.1, 0.2], [0.3, -0.4], [1.0, 0.5]])
+    start_at(agent, angles)
+    assert_close(agent.units["intrinsic"].mu_x[:, 0, 0], angles, EXACT)
+    link = agent.units["extrinsic"].prior_x.link
+    prediction = link.ie(agent.units["intrinsic"].mu_x[:, 0], agent.units["extrinsic"].mu_x[:, 0])
+    assert_close(prediction, agent.units["extrinsic"].mu_x[:, 0], {"rtol": 1e-5, "atol": 1e-5})  # float32 chain
+
+
+@pytest.mark.parametrize(
+    "angles, message",
+    [(torch.zeros(2, 2), "shape"), (torch.zeros(3, 3), "shape"), (torch.full((3, 2), math.nan), "NaN")],
+    ids=["wrong batch", "wrong joints", "NaN"],
+)
+def test_start_at_rejects_bad_angles_before_any_change(angles, message):
+    arm = IEArmSettings(body=BodySettings(lengths=[100.0, 80.0], init_deg=[20.0, 30.0]))
+    agent = build_ie_arm(arm, batch_size=3).agent
+    before = agent.units["intrinsic"].mu_x.clone()
+    with pytest.raises(ValueError, match=message):
+        start_at(agent, angles)
+    assert torch.equal(agent.units["intrinsic"].mu_x, before)
+
+
+def test_set_beliefs_names_the_unit_and_the_shape():
+    agent = build_ie_arm(IEArmSettings(body=BodySettings(lengths=[100.0, 80.0], init_deg=[20.0, 30.0]))).agent
+    with pytest.raises(ValueError, match="unknown unit 'hand'"):
+        agent.set_beliefs({"hand": (torch.zeros(1), None)})
+    with pytest.raises(ValueError, match=r"unit 'intrinsic' mu_x has shape \(1, 2\)"):
+        agent.set_beliefs({"intrinsic": (torch.zeros(1, 2), None)})
