@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 
-from pcaif.bodies import ActuatorSettings
+from pcaif.bodies import ActuatorSettings, PostureSettings
 
 from .._ie import IEArmConfig
 
 
 def _torque() -> ActuatorSettings:
     return ActuatorSettings(kind="torque")
+
+
+def _posture() -> PostureSettings:
+    return PostureSettings(enabled=True)
 
 
 @dataclasses.dataclass
@@ -30,4 +34,5 @@ class ReacherConfig(IEArmConfig):
     batch_size: int = 100
     seed: int = 100
     actuator: ActuatorSettings = dataclasses.field(default_factory=_torque)
+    posture: PostureSettings = dataclasses.field(default_factory=_posture)
     baseline: bool = True
