@@ -14,7 +14,7 @@ import torch
 
 from pcaif.cli import main
 from pcaif.runner import resolve_config
-from train.learn_kinematics import generate_dataset, load_dataset, save_npz, train
+from train.learn_kinematics import generate_dataset, load_dataset, observed_links, save_npz, train
 
 
 def test_recovers_lengths_from_2000_noisy_samples(tmp_path):
@@ -73,6 +73,41 @@ def test_bad_dataset_files(tmp_path):
         load_dataset(tmp_path / "bad.npz")
     with pytest.raises(ValueError, match="expected a .npz or .csv file"):
         load_dataset(tmp_path / "x.txt")
+
+
+def test_link_ends_not_observed_are_inferred_through_the_chain(tmp_path):
+    """Only the hand is seen (the other link ends NaN, as Gymnasium's Reacher gives them): the lengths are still recovered."""
+    cfg = resolve_config("learn_kinematics", {"samples": 1000})
+    angles, positions = generate_dataset(cfg, torch.Generator().manual_seed(0))
+    positions[:, :-1] = float("nan")
+    save_npz(tmp_path / "hand.npz", angles, positions)
+    metrics = train(resolve_config("learn_kinematics", {"data": str(tmp_path / "hand.npz")}), tmp_path / "out", progress=False)
+    truth = torch.tensor(cfg.true_lengths)
+    assert ((torch.tensor(metrics["lengths"]) - truth).abs() / truth).max() < 0.02
+    assert metrics["free_energy_final"] < metrics["free_energy_first"]
+
+
+def test_a_csv_without_a_link_ends_columns_has_it_unobserved(tmp_path):
+    path = tmp_path / "tip.csv"
+    path.write_text("theta_0,theta_1,x_1,y_1\n0.1,0.2,3.0,4.0\n0.3,0.4,5.0,6.0\n")
+    angles, positions = load_dataset(path)
+    assert angles.shape == (2, 2) and positions[:, 0].isnan().all()
+    torch.testing.assert_close(positions[:, 1], torch.tensor([[3.0, 4.0], [5.0, 6.0]]))
+    assert observed_links(positions) == [1]
+
+
+def test_partly_observed_link_ends_and_mismatched_init_lengths_are_refused(tmp_path):
+    positions = torch.ones(5, 3, 2)
+    positions[2, 1, 0] = float("nan")
+    with pytest.raises(ValueError, match=r"link ends \[1\] are observed in some samples only"):
+        observed_links(positions)
+    with pytest.raises(ValueError, match="no link end is observed"):
+        observed_links(torch.full((5, 3, 2), float("nan")))
+    cfg = resolve_config("learn_kinematics", {"samples": 10})
+    save_npz(tmp_path / "d.npz", *generate_dataset(cfg, torch.Generator().manual_seed(0)))
+    cfg = resolve_config("learn_kinematics", {"data": str(tmp_path / "d.npz"), "init_lengths": [1.0, 2.0]})
+    with pytest.raises(ValueError, match="init_lengths has 2 entries for the 4 links of the data"):
+        train(cfg, tmp_path / "out", progress=False)
 
 
 def test_pcaif_train_from_a_config_file_with_a_loaded_dataset(tmp_path):
