@@ -116,3 +116,17 @@ def test_set_beliefs_names_the_unit_and_the_shape():
         agent.set_beliefs({"hand": (torch.zeros(1), None)})
     with pytest.raises(ValueError, match=r"unit 'intrinsic' mu_x has shape \(1, 2\)"):
         agent.set_beliefs({"intrinsic": (torch.zeros(1, 2), None)})
+
+
+def test_posture_attractor_caps_speed_and_braking_in_closed_form():
+    from pcaif.hierarchy import PostureAttractor
+
+    x = torch.zeros(1, 1, 3, dtype=torch.float64)
+    target = torch.tensor([[[[2.0, -0.5, 0.01]]]], dtype=torch.float64)  # (B, Kv, E, L)
+    f = PostureAttractor(gain=1.0, max_speed=0.4, max_accel=torch.tensor([0.02, 1.0, 1.0], dtype=torch.float64)).double()(
+        x, target
+    )
+    scaled = torch.tensor([2.0, -0.5, 0.01], dtype=torch.float64) * (0.4 / 2.0)  # the ∞-norm cap: a straight line
+    braking = torch.tensor([math.sqrt(2 * 0.02 * 2.0), -0.1, 0.002], dtype=torch.float64)  # √(2 α |Δ|) where it binds
+    expected = torch.where(scaled.abs() > braking.abs(), braking, scaled)
+    assert_close(f[0, 0], expected, EXACT)

@@ -181,7 +181,9 @@ class PostureSettings(Settings):
         enabled: reach through the potential posture instead of pulling the hand.
         pi: precision of the reach error ``(x(θ*)ⱼ − v) / R``.
         rate: the cause rate of ``θ*`` (how fast the inverse kinematics runs, relative to the states).
-        gain, max_speed: the attractor ``k (θ* − θ)``, no joint faster than ``max_speed`` rad per unit time.
+        gain, max_speed: the attractor ``k (θ* − θ)``, no joint faster than ``max_speed`` rad per unit time
+            (0: no cap). Torque-driven joints are also capped at the speed they can brake from with
+            ``braking`` times their actuator's largest deceleration ``g · limit / I``.
         pi_dynamics: ``Πₓ`` of the angles' velocity prior (the attractor).
         pi_limits: precision of the wall that keeps ``θ*`` inside the joint limits.
         samples: random postures among which ``θ*`` starts at the best for the initial targets (0: bent).
@@ -195,10 +197,11 @@ class PostureSettings(Settings):
     pi_dynamics: float = 1.0
     pi_limits: float = 10.0
     samples: int = 256
+    braking: float = 0.2
 
     def check(self) -> None:
-        self.require_positive("pi", "rate", "gain", "max_speed", "pi_dynamics")
-        self.require_nonnegative("pi_limits", "samples")
+        self.require_positive("pi", "rate", "gain", "pi_dynamics", "braking")
+        self.require_nonnegative("pi_limits", "samples", "max_speed")
 
 
 @dataclasses.dataclass
@@ -479,9 +482,18 @@ def _posture_intention(arm: IEArmSettings, ie: PlanarIE, body: BodySpec, target_
         "init_cause": start.unsqueeze(-2),  # (1, L) or (B, 1, L)
         "cause_rate": cfg.rate,
         "constraints": constraints,
-        "dynamics": PostureAttractor(cfg.gain, cfg.max_speed),
+        "dynamics": PostureAttractor(cfg.gain, cfg.max_speed or None, _braking(arm, len(body))),
         "dynamics_precision": Precision(cfg.pi_dynamics, name="intrinsic/posture"),
     }
+
+
+def _braking(arm: IEArmSettings, links: int) -> torch.Tensor | None:
+    """``braking · g · limit / I`` per torque-driven joint (:class:`PostureSettings`), ``None`` for velocity joints."""
+    if arm.actuator.kind != "torque":
+        return None
+    constants = arm.actuator.constants(links)
+    gear, inertia = torch.tensor(constants["gear"]), torch.tensor(constants["inertia"])
+    return arm.posture.braking * gear * arm.actuator.bound() / inertia
 
 
 def _joint_limit_prior(arm: IEArmSettings, body: BodySpec, prior: Prior | None) -> Prior | None:
@@ -556,7 +568,8 @@ def build_ie_arm(
         ie,
         torch.deg2rad(torch.tensor(body.init_deg)).unsqueeze(0),  # (1, L)
         Precision(arm.ie.pi_extrinsic, name="extrinsic/ie"),
-        link_orders=arm.ie.link_orders,
+        # with nothing moving the frames, they follow the angles: a velocity link would drag the angles' motion
+        link_orders=1 if reach_posture and "dynamics" not in extrinsic else arm.ie.link_orders,
         intrinsic={"likelihoods": {"proprio": proprio}, "prior_x": intrinsic_prior, "orders": 3 if torque else 2} | follow,
         extrinsic=extrinsic,
         batch_size=batch_size,

@@ -99,14 +99,19 @@ class TorqueActionMap(ActionMap):
     A torque sets an acceleration, so the reflex acts through the believed acceleration (the intrinsic
     unit's third order ``μ''``): the joint is asked for
 
-    ``α = μ'' + ω² e + 2 ω e'``, with ``[e, e'] = −Π_p⁻¹ ∂F/∂õ_p`` (for an identity ``g_p``, ``e = μ − o``),
+    ``α = μ'' + 2 ω e' + κ ω² e``, with ``[e, e'] = −Π_p⁻¹ ∂F/∂õ_p`` (for an identity ``g_p``, ``e = μ − o``),
 
-    the believed motion plus a critically damped correction of the proprioceptive errors, and the command
-    is its inverse dynamics ``a = (I α + b o') / g`` (``o' = μ' − e'`` the observed velocity), clipped to
-    ``limits``. The errors come from the same gradient ``∂F/∂õ_p`` as ``eq:motor``'s, divided by their
-    precision ``Π_p``, so the motor gain ``ω`` (one over ``response_steps`` plant steps) is its own setting
-    and not a perceptual precision. The command is recomputed every step, not integrated: it cannot wind
-    up against a torque limit.
+    the believed acceleration plus a correction of the velocity error within ``response_steps`` plant steps
+    (``ω = 1 / (response_steps Δt)``), and the command is its inverse dynamics ``a = (I α + b o') / g``
+    (``o' = μ' − e'`` the observed velocity), clipped to ``limits``. The errors come from the same gradient
+    ``∂F/∂õ_p`` as ``eq:motor``'s, divided by their precision ``Π_p``, so the motor gain ``ω`` is its own
+    setting and not a perceptual precision. The command is recomputed every step, not integrated: it cannot
+    wind up against a torque limit.
+
+    The position error enters with ``κ = position_gain`` (0 by default): the joint follows the believed
+    *motion*, and the believed angle is kept at the observed one by proprioception. With ``κ = 1`` the
+    correction is a critically damped PD toward the believed angle, which brakes the arm whenever the
+    belief lags it (as it does while an intention accelerates the belief).
 
     ``inertia``, ``damping`` and ``gear`` are the plant's, as declared; with ``learnable`` they are
     parameters (inertia and gear log-parameterised, so they stay > 0).
@@ -119,6 +124,7 @@ class TorqueActionMap(ActionMap):
         inertia, damping, gear: ``(J,)`` or scalars, in the agent's time units.
         limits: bound of ``|a|`` (``None``: none).
         response_steps: plant steps in which an error is corrected (``ω = 1 / (response_steps dt)``).
+        position_gain: ``κ``, the weight of the angle error.
     """
 
     def __init__(
@@ -134,9 +140,13 @@ class TorqueActionMap(ActionMap):
         gear: float | Sequence[float] = 1.0,
         limits: float | Sequence[float] | None = 1.0,
         response_steps: float = 2.0,
+        position_gain: float = 0.0,
         learnable: bool = False,
     ):
         super().__init__(unit, modality, joints, limits)
+        if not position_gain >= 0:
+            raise ValueError(f"torque action map '{unit}/{modality}': position_gain must be >= 0, got {position_gain}")
+        self.position_gain = position_gain
         if not dt > 0 or not response_steps > 0:
             raise ValueError(f"torque action map '{unit}/{modality}': dt and response_steps must be > 0, got {dt}, {response_steps}")
         pi = as_float_tensor(precision)
@@ -193,6 +203,6 @@ class TorqueActionMap(ActionMap):
             raise ValueError(f"torque action map: unit '{self.unit}' needs 3 orders (angle, velocity, acceleration), has {mu.shape[1]}")
         mu = mu[:, :, 0] if mu.dim() == 4 else mu
         err = -self._per_joint(grad_obs) / self.precision.to(grad_obs)  # (B, 2, J): [μ − o, μ' − o']
-        accel = mu[:, 2] + self.omega**2 * err[:, 0] + 2 * self.omega * err[:, 1]
+        accel = mu[:, 2] + 2 * self.omega * err[:, 1] + self.position_gain * self.omega**2 * err[:, 0]
         command = self.inverse_dynamics(accel, mu[:, 1] - err[:, 1])
         return command if self.limits is None else torch.maximum(torch.minimum(command, self.limits), -self.limits)

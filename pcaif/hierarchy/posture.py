@@ -146,25 +146,38 @@ class PostureLimits(nn.Module):
 
 
 class PostureAttractor(nn.Module):
-    r"""The intrinsic unit's dynamics ``f(θ, θ*) = k (θ* − θ) · min(1, s / (k ‖θ* − θ‖_∞))``.
+    r"""The intrinsic unit's dynamics: the angles toward the potential posture ``θ*``, as fast as the joints can stop.
 
-    The angles move toward the potential posture ``θ*`` (taken as given: the dynamics do not pull the
-    intention back toward the current posture) along a straight line in joint space, no joint faster than
-    ``s`` radians per unit time.
+    ``f = k Δ · min(1, s / (k ‖Δ‖_∞))`` with ``Δ = θ* − θ`` (``θ*`` taken as given: the dynamics do not pull
+    the intention back toward the current posture): a straight line in joint space, no joint faster than
+    ``s`` radians per unit time. With ``max_accel`` ``α`` (per joint) each joint's speed is also capped at
+    ``√(2 α |Δ_j|)``, the speed from which it can still brake to rest at ``θ*_j`` with deceleration ``α``:
+    a joint driven by a torque is asked for no motion its actuator cannot stop.
 
     Args:
-        gain: ``k`` (per unit time); max_speed: ``s`` (``None``: linear).
+        gain: ``k`` (per unit time); max_speed: ``s`` (``None``: no cap); max_accel: ``(L,)`` or a scalar
+            (``None``: no braking cap).
     """
 
-    def __init__(self, gain: float, max_speed: float | None = None):
+    def __init__(self, gain: float, max_speed: float | None = None, max_accel: torch.Tensor | float | None = None):
         super().__init__()
         if gain <= 0 or (max_speed is not None and max_speed <= 0):
             raise ValueError(f"posture attractor: gain and max_speed must be > 0, got {gain}, {max_speed}")
+        accel = max_accel
+        if accel is not None and not isinstance(accel, torch.Tensor):
+            accel = torch.as_tensor(accel, dtype=torch.get_default_dtype())
+        if accel is not None and not bool((accel > 0).all()):
+            raise ValueError(f"posture attractor: max_accel must be > 0, got {max_accel}")
         self.gain, self.max_speed = gain, max_speed
+        self.register_buffer("max_accel", accel)
 
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        pull = self.gain * (v[:, 0].detach() - x)  # (B, E, L)
-        if self.max_speed is None:
-            return pull
-        fastest = pull.abs().amax(dim=-1, keepdim=True)
-        return pull * (self.max_speed / fastest.clamp_min(self.max_speed))
+        delta = v[:, 0].detach() - x  # (B, E, L)
+        pull = self.gain * delta
+        if self.max_speed is not None:
+            fastest = pull.abs().amax(dim=-1, keepdim=True)
+            pull = pull * (self.max_speed / fastest.clamp_min(self.max_speed))
+        if self.max_accel is not None:  # the braking cap, where it binds (the linear pull is slower near θ*)
+            stoppable = (2 * self.max_accel.to(delta) * delta.abs()).clamp_min(1e-12).sqrt()
+            pull = torch.where(pull.abs() > stoppable, stoppable * torch.sign(pull), pull)
+        return pull
