@@ -28,6 +28,8 @@ class ReacherConfig(IEArmConfig):
 
     Attributes:
         baseline: also run the analytic-IK + PD controller (:mod:`models.reacher.baseline`) on the same episodes.
+        learn_kinematics: learn the link lengths first, from ``learn_steps`` random-action steps
+            (:mod:`models.reacher.learned`, the ``learn_kinematics`` job's free energy), and reach with them.
     """
 
     steps: int = 50
@@ -36,3 +38,9 @@ class ReacherConfig(IEArmConfig):
     actuator: ActuatorSettings = dataclasses.field(default_factory=_torque)
     posture: PostureSettings = dataclasses.field(default_factory=_posture)
     baseline: bool = True
+    learn_kinematics: bool = False
+    learn_steps: int = 1000
+
+    def check(self) -> None:
+        super().check()
+        self.require_at_least(10, "learn_steps")

@@ -48,9 +48,16 @@ class ReacherTask(IEArmTask):
         world = ReacherWorld(env, body, dt)
         first = world.reset(cfg.seed)
         limits = [[max(lo, -180.0), min(hi, 180.0)] for lo, hi in body.spec.limits_deg]
+        lengths, self.learned = list(body.spec.lengths), None
+        if cfg.learn_kinematics:  # the lengths from random-action data instead of the MuJoCo model's
+            from .learned import collect_random_actions, learn_lengths
+
+            steps = cfg.learn_steps - cfg.learn_steps % 10
+            learned, self.learned = learn_lengths(collect_random_actions(steps, seed=cfg.seed), true_lengths=lengths)
+            lengths = learned.tolist()
         self.arm_cfg = dataclasses.replace(
             cfg,
-            body=dataclasses.replace(cfg.body, lengths=list(body.spec.lengths), init_deg=[0.0, 0.0], limits_deg=limits, links=[]),
+            body=dataclasses.replace(cfg.body, lengths=lengths, init_deg=[0.0, 0.0], limits_deg=limits, links=[]),
             targets=[{"name": "target", "start": first["target"].tolist()}],
             actuator=dataclasses.replace(cfg.actuator, **actuator_constants(model, dt)),
         )
@@ -66,6 +73,9 @@ class ReacherTask(IEArmTask):
         out = {"episodes": cfg.batch_size, "mean_return": float(returns.mean()), "std_return": float(returns.std())}
         out["mean_final_distance"] = float(final.mean())
         out["mean_control_cost"] = float(-data["info/reward_ctrl"].sum(0).mean())
+        if self.learned is not None:
+            out["length_error_rel_max"] = self.learned["length_error_rel_max"]
+            out["learned_lengths"] = self.learned["lengths"]
         if cfg.baseline:
             base = run_episodes(IKPDController(), range(cfg.seed, cfg.seed + cfg.batch_size), steps=cfg.steps)
             out["baseline_mean_return"] = base["mean_return"]
