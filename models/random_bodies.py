@@ -86,9 +86,9 @@ class RandomBodiesTask(Task):
     name = "random_bodies"
     summary = "the default IE-arm recipe on 100 random planar chains (2–8 links); --set torque=true"
     config_cls = RandomBodiesConfig
-    trains = True  # its own loop: one agent per body
+    loops = True  # one agent per body
 
-    def train(self, out_dir: Path, progress: bool | None = None) -> dict:
+    def run(self, out_dir: Path, progress: bool | None = None) -> tuple[dict, list[Path]]:
         from tqdm.auto import tqdm
 
         cfg, gen = self.cfg, torch.Generator().manual_seed(self.cfg.seed)
@@ -99,7 +99,7 @@ class RandomBodiesTask(Task):
             dist = reach_body(arm, cfg, cfg.seed * 1000 + i)
             within = (dist < cfg.tolerance).nonzero()
             rows.append({"links": len(arm.body.lengths), "final": float(dist[-1]), "first": int(within[0]) if len(within) else -1})
-        return self.summarise(rows, out_dir)
+        return self.summarise(rows, out_dir), [Path(out_dir) / "bodies.json"]
 
     def summarise(self, rows: list[dict], out_dir: Path) -> dict:
         ok = [r for r in rows if r["final"] < self.cfg.tolerance]

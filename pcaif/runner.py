@@ -78,6 +78,9 @@ def run_task(
         job = get_task(name)(cfg)
         if job.trains:
             metrics, files = job.train(out_dir, progress), []
+        elif job.loops:
+            metrics, paths = job.run(out_dir, progress)
+            files = [Path(p).name for p in paths]
         else:
             metrics, files = _rollout_job(job, out_dir, gif, progress)
     metrics = {"task": name, "seed": cfg.seed, "batch_size": cfg.batch_size, **metrics}

@@ -42,6 +42,7 @@ class Task:
     config_cls: type[TaskConfig] = TaskConfig
     extent: float = 1.0  #: half-width of the drawing area (task units)
     trains: bool = False  #: a training job: the runner calls :meth:`train` instead of a rollout
+    loops: bool = False  #: runs its own loop (e.g. one agent per body): the runner calls :meth:`run` instead of a rollout
 
     def __init__(self, cfg: TaskConfig):
         self.cfg = cfg
@@ -73,6 +74,10 @@ class Task:
 
     def train(self, out_dir: Path, progress: bool | None = None) -> dict[str, Any]:
         """Training tasks (``trains = True``): run, write under ``out_dir`` (``tb/``, checkpoints), return metrics."""
+        raise NotImplementedError
+
+    def run(self, out_dir: Path, progress: bool | None = None) -> tuple[dict[str, Any], list[Path]]:
+        """Tasks with their own loop (``loops = True``): run, write under ``out_dir``, return the metrics and the files written."""
         raise NotImplementedError
 
     def callbacks(self) -> list:

@@ -145,7 +145,7 @@ def test_every_task_has_a_config_and_smoke_runs():
     assert {"reach", "track", "affordances"} <= set(tasks)
     for name in tasks:
         assert get_task(name).config_file() is not None, name
-        if get_task(name).trains:  # training jobs count epochs, not steps
+        if get_task(name).trains or get_task(name).loops:  # epochs, or their own loop (tests/test_general_control.py)
             continue
         metrics = run_metrics(name, steps=3, batch_size=2)
         assert metrics, name

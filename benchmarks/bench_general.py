@@ -1,0 +1,72 @@
+"""The general-control tasks (``random_bodies``, ``reacher``) on the seeds they were tuned on and on seeds never
+looked at, with the library's recipe.
+
+Tuning seeds: ``random_bodies`` seed 0 (its 100 bodies) and the exploratory bodies drawn while building the
+recipe; ``reacher`` episodes 0–9. Report seeds: ``random_bodies`` seed 100, ``reacher`` episodes 100–199.
+
+    python benchmarks/bench_general.py [--bodies 100] [--episodes 100] [--only random_bodies,reacher]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import torch
+from _results import write_results
+
+from pcaif.runner import resolve_config
+from pcaif.tasks import get_task
+
+RUNS = [
+    ("random_bodies", "tuning", {"seed": 0}),
+    ("random_bodies", "report", {"seed": 100}),
+    ("random_bodies", "tuning", {"seed": 0, "torque": True}),
+    ("random_bodies", "report", {"seed": 100, "torque": True}),
+    ("reacher", "tuning", {"seed": 0, "batch_size": 10}),
+    ("reacher", "report", {"seed": 100}),
+]
+
+
+def run(task: str, overrides: dict) -> dict:
+    job = get_task(task)(resolve_config(task, overrides))
+    start = time.perf_counter()
+    if job.loops:
+        with tempfile.TemporaryDirectory() as out:
+            metrics, _ = job.run(out, progress=False)
+    else:
+        from pcaif.runner import record_task
+
+        job, data = record_task(task, overrides)
+        metrics = job.metrics(data)
+    return metrics | {"seconds": time.perf_counter() - start}
+
+
+def main(argv=None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bodies", type=int, default=100)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--only", default="random_bodies,reacher")
+    parser.add_argument("--name", default="general_control")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    rows = []
+    for task, seeds, overrides in RUNS:
+        if task not in args.only.split(","):
+            continue
+        overrides = dict(overrides)
+        if task == "random_bodies":
+            overrides["bodies"] = args.bodies
+        elif "batch_size" not in overrides:
+            overrides["batch_size"] = args.episodes
+        metrics = run(task, overrides)
+        row = {"task": task, "seeds": seeds, "overrides": overrides, **metrics}
+        print({k: row[k] for k in row if k not in ("successes_by_links",)})
+        rows.append(row)
+    write_results(args.name, rows)
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,67 @@
+"""The general-control tasks on their metrics: one recipe on random bodies (``random_bodies``), and Gymnasium's
+MuJoCo Reacher (``reacher``) beside two peers on the same episodes, a classical IK + PD controller and doing
+nothing.
+
+The default tier smoke-runs both on a few bodies/episodes; the slow tier checks the issue's goals where they
+are met (random bodies, learned lengths) and a floor where they are not yet (the reacher's return: see the
+README's "Not done yet"). Seeds 100 and up were never used to tune the recipe.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from pcaif.runner import resolve_config, run_task as run_job
+from pcaif.tasks import get_task
+
+
+def _bodies(tmp_path, **overrides) -> dict:
+    cfg = resolve_config("random_bodies", overrides)
+    metrics, files = get_task("random_bodies")(cfg).run(tmp_path, progress=False)
+    assert [f.name for f in files] == ["bodies.json"]
+    return metrics
+
+
+def test_random_bodies_smoke_runs_and_writes_its_metrics(tmp_path):
+    metrics = run_job("random_bodies", overrides={"bodies": 2, "steps": 5}, out=tmp_path / "run", progress=False)
+    assert metrics["bodies"] == 2 and 0.0 <= metrics["success_rate"] <= 1.0
+    assert (tmp_path / "run" / "metrics.json").is_file() and (tmp_path / "run" / "bodies.json").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("torque, goal", [(False, 0.95), (True, 0.90)], ids=["velocity", "torque"])
+def test_random_bodies_reach_with_the_default_recipe(tmp_path, torque, goal):
+    m = _bodies(tmp_path, seed=100, bodies=20, torque=torque)
+    assert m["success_rate"] >= goal, m
+
+
+def _zero_action_return(seeds) -> float:
+    import numpy as np
+
+    from models.reacher.baseline import run_episodes
+
+    return run_episodes(lambda obs: np.zeros((obs.shape[0], 2)), seeds)["mean_return"]
+
+
+def test_reacher_smoke_runs_beside_its_baseline():
+    pytest.importorskip("gymnasium")
+    pytest.importorskip("mujoco")
+    from tests.common import run_task
+
+    job, data = run_task("reacher", batch_size=3, seed=100)
+    m = job.metrics(data)
+    assert set(m) >= {"mean_return", "baseline_mean_return", "mean_final_distance"}
+    assert m["mean_return"] > _zero_action_return(range(100, 103)), m
+
+
+@pytest.mark.slow
+def test_reacher_beats_doing_nothing_and_learns_its_lengths():
+    pytest.importorskip("gymnasium")
+    pytest.importorskip("mujoco")
+    from tests.common import run_task
+
+    job, data = run_task("reacher", batch_size=20, seed=100, learn_kinematics=True)
+    m = job.metrics(data)
+    assert m["length_error_rel_max"] <= 0.02, m  # the issue's goal for the learned lengths
+    # a floor, not the issue's goal (>= -3.45 and >= the baseline, not met yet): far better than doing nothing
+    assert m["mean_return"] > 0.5 * _zero_action_return(range(100, 120)), m
