@@ -468,10 +468,12 @@ def _posture_intention(arm: IEArmSettings, ie: PlanarIE, body: BodySpec, target_
     (:func:`~pcaif.hierarchy.sampled_posture`), the reach and limit constraints on it, and the attractor of
     the angles toward it."""
     cfg, limits = arm.posture, torch.deg2rad(torch.tensor(body.limits_deg))
-    start = bent_posture(limits, torch.deg2rad(torch.tensor(body.init_deg)), body.parents)
+    init = torch.deg2rad(torch.tensor(body.init_deg))
+    start = bent_posture(limits, init, body.parents)
     if cfg.samples > 0:
         generator = torch.Generator().manual_seed(seed)
-        start = sampled_posture(ie, target_links, starts[:, : len(target_links)], limits, start[None], cfg.samples, generator)
+        targets = starts[:, : len(target_links)]
+        start = sampled_posture(ie, target_links, targets, limits, start[None], cfg.samples, generator, start=init)
     reach = PostureReach(ie, target_links, list(range(len(target_links))))
     constraints = {"reach": Constraint(reach, Precision(cfg.pi, name="intrinsic/reach"))}
     if cfg.pi_limits > 0:

@@ -27,6 +27,8 @@ from torch import nn
 
 from .ie import PlanarIE
 
+MOTION_COST = 0.01  #: per rad² of mean joint motion, against a reach error (in reach units) squared: 1 rad ≈ 0.1 R
+
 __all__ = ["PostureAttractor", "PostureLimits", "PostureReach", "bent_posture", "link_reach", "sampled_posture"]
 
 
@@ -70,10 +72,14 @@ def sampled_posture(
     candidates: torch.Tensor,
     samples: int,
     generator: torch.Generator,
+    start: torch.Tensor | None = None,
+    motion_cost: float = MOTION_COST,
 ) -> torch.Tensor:
     """Where each agent's potential posture starts: of ``candidates`` ``(N, L)`` and ``samples`` postures drawn
     uniformly inside ``limits`` ``(L, 2)`` (each clipped to ±π), the one whose links come closest to their
-    targets ``(B, C', 2)`` (a sum of squared distances over the reach of each link).
+    targets ``(B, C', 2)`` (a sum of squared distances over the reach of each link), plus ``motion_cost``
+    times the mean squared joint motion from ``start`` ``(L,)`` (radians): of two postures that reach, the
+    nearer one (the elbow that need not swing over).
 
     Gradient descent on the reach error alone finds the nearest local minimum, and with joint limits that
     may be a posture pressed against a limit on the wrong side; starting from the best of a few hundred
@@ -89,6 +95,8 @@ def sampled_posture(
         ends = ie.chain_from_angles(postures.to(ie.lengths))[..., :2][:, list(links)]  # (N, C', 2)
         reach = torch.tensor([link_reach(ie, j) for j in links], dtype=ends.dtype)
         cost = (((ends.unsqueeze(0) - targets.to(ends).unsqueeze(1)) / reach.unsqueeze(-1)) ** 2).sum((-1, -2))  # (B, N)
+        if start is not None:
+            cost = cost + motion_cost * ((postures - start.to(postures)) ** 2).mean(-1)
     return postures[cost.argmin(dim=1)]
 
 
