@@ -12,6 +12,7 @@ from .action import ActionMap
 from .buffers import ResizableBuffers
 from .compiled import CompiledUpdate
 from .errors import DivergenceError, check_tensor
+from .integrators import Integrator, get_integrator
 from .sensors import SensorMap
 from .unit import Beliefs, Unit, input_label
 from .update import Inputs, StepSizes, Update, UpdateFunction, finite_flags, flat_arguments, leaves
@@ -58,6 +59,9 @@ class Agent(ResizableBuffers):
         substeps: Euler steps per plant step (each of ``dt / substeps`` and ``dt_action / substeps``, on
             the same observations). More substeps keep stiff models (high precisions) stable at the same
             plant rate, at ``substeps`` times the cost; 1 is the paper's one update per observation.
+        integrator: how each of those steps is taken: ``"euler"`` (the paper's explicit step) or
+            ``"implicit"`` (linearly implicit, stable for stiff models in one step), a name of
+            :data:`~pcaif.core.integrators.INTEGRATORS`, or an :class:`~pcaif.core.integrators.Integrator`.
     """
 
     _resizable = ("action",)
@@ -71,6 +75,7 @@ class Agent(ResizableBuffers):
         action_map: ActionMap | None = None,
         dt_action: float | None = None,
         substeps: int = 1,
+        integrator: str | Integrator = "euler",
     ):
         super().__init__()
         names = [u.name for u in units]
@@ -84,6 +89,7 @@ class Agent(ResizableBuffers):
         self.dt = dt
         self.dt_action = dt if dt_action is None else dt_action
         self.substeps = substeps
+        self.integrator = get_integrator(integrator)
         self.sensors = sensors if sensors is not None else SensorMap([])
         self.action_map = action_map
         if action_map is not None and action_map.unit not in self.units:
@@ -188,7 +194,7 @@ class Agent(ResizableBuffers):
         ``(beliefs, inputs, action, agent.step_sizes())``.
         """
         rates = {name: unit.cause_rate for name, unit in self.units.items() if unit.cause_shape is not None}
-        return UpdateFunction(self.free_energy, rates, self.action_map)
+        return UpdateFunction(self.free_energy, rates, self.action_map, self.integrator)
 
     def step_sizes(self) -> StepSizes:
         """``(dt, dt_action, substeps)`` now."""

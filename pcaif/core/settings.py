@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from .integrators import INTEGRATORS, Integrator, LinearlyImplicitEuler
+
 __all__ = ["ConfigError", "IntegratorSettings", "Settings"]
 
 
@@ -69,14 +71,30 @@ class IntegratorSettings(Settings):
 
     Attributes:
         dt: belief update step, and the plant's time step.
-        substeps: Euler steps per plant step, each of ``dt / substeps``, for stiff models.
+        substeps: integrator steps per plant step, each of ``dt / substeps``, for stiff models.
+        method: how each step is taken, a name of :data:`~pcaif.core.integrators.INTEGRATORS`: ``"euler"``
+            (the paper's explicit step) or ``"implicit"`` (linearly implicit: stiff models in one step).
+        hessian_every: with ``"implicit"``, the steps between two computations of the Hessian (1: every
+            step, a pure update; see :class:`~pcaif.core.integrators.LinearlyImplicitEuler`).
 
     The action's step ``dt_action`` belongs to the reflex arc (:class:`pcaif.bodies.ProprioSettings`).
     """
 
     dt: float = 0.3
     substeps: int = 1
+    method: str = "euler"
+    hessian_every: int = 1
 
     def check(self) -> None:
         self.require_positive("dt")
-        self.require_at_least(1, "substeps")
+        self.require_at_least(1, "substeps", "hessian_every")
+        if self.method not in INTEGRATORS:
+            raise ConfigError(f"method must be one of {sorted(INTEGRATORS)}, got {self.method!r}")
+        if self.hessian_every != 1 and self.method != LinearlyImplicitEuler.name:
+            raise ConfigError(f"hessian_every applies to method 'implicit' only, got {self.hessian_every} with {self.method!r}")
+
+    def make_integrator(self) -> Integrator:
+        """The integrator named by :attr:`method`, for ``Agent(integrator=...)``."""
+        if self.method == LinearlyImplicitEuler.name:
+            return LinearlyImplicitEuler(self.hessian_every)
+        return INTEGRATORS[self.method]()

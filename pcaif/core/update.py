@@ -8,8 +8,8 @@ from typing import NamedTuple
 import torch
 
 from .action import ActionMap
-from .generalized import shift
-from .unit import Beliefs, flatten_beliefs
+from .integrators import Integrator, get_integrator
+from .unit import Beliefs, flatten_beliefs, unflatten_beliefs
 
 __all__ = ["Energy", "Inputs", "StepSizes", "Update", "UpdateFunction", "finite_flags", "flat_arguments", "leaves"]
 
@@ -34,7 +34,7 @@ class StepSizes(NamedTuple):
 
     dt: float  #: ``Δt``, the time between plant steps
     dt_action: float  #: ``Δt_a``, the action's step over one plant step
-    substeps: int  #: Euler steps per plant step, each of ``dt / substeps`` and ``dt_action / substeps``
+    substeps: int  #: integrator steps per plant step, each of ``dt / substeps`` and ``dt_action / substeps``
 
 
 def leaves(beliefs: Beliefs) -> Beliefs:
@@ -76,12 +76,16 @@ def _all_finite(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
 class UpdateFunction:
     r"""One plant step of gradient descent on the free energy, a pure function of ``(beliefs, inputs, action)``.
 
-    Each of the ``substeps`` Euler steps, on the same ``inputs``, takes one ``torch.autograd.grad`` of
-    ``Σ_b F_b`` with respect to every belief and the proprioceptive observation ``õ_p``, and updates
-    (with ``δ = dt / substeps``, ``δ_a = dt_action / substeps``)
+    Each of the ``substeps`` steps, on the same ``inputs``, takes one ``torch.autograd.grad`` of ``Σ_b F_b``
+    with respect to every belief and the proprioceptive observation ``õ_p``, and (with ``δ = dt / substeps``,
+    ``δ_a = dt_action / substeps``) moves the beliefs along
 
-    * states (``eq:hidden_update``): ``μ̃ₓ ← μ̃ₓ + δ (D μ̃ₓ − ∂F/∂μ̃ₓ)``;
-    * causes (``eq:v_update``): ``μ̃ᵥ ← μ̃ᵥ + δ (D μ̃ᵥ − r ∂F/∂μ̃ᵥ)``, ``r`` the unit's ``cause_rate``;
+    * states (``eq:hidden_update``): ``dμ̃ₓ/dt = D μ̃ₓ − ∂F/∂μ̃ₓ``;
+    * causes (``eq:v_update``): ``dμ̃ᵥ/dt = D μ̃ᵥ − r ∂F/∂μ̃ᵥ``, ``r`` the unit's ``cause_rate``;
+
+    by one step ``δ`` of the ``integrator`` (:mod:`~pcaif.core.integrators`; ``"euler"``, the paper's
+    ``μ̃ ← μ̃ + δ (D μ̃ − R ∂F/∂μ̃)``, by default), and the action by the explicit step
+
     * action (``eq:motor``): ``a ← a − δ_a (∂õ_p/∂a)ᵀ ∂F/∂õ_p`` through the :class:`~pcaif.ActionMap`
       (:meth:`~pcaif.ActionMap.update`, clipped to its limits; a torque map recomputes the command instead).
 
@@ -92,12 +96,24 @@ class UpdateFunction:
         energy: ``energy(inputs, beliefs) -> (F (B,), terms)``, differentiable in the beliefs and inputs.
         cause_rates: ``{unit: r}`` for every unit with causes (a missing unit has ``r = 1``).
         action_map: the reflex arc; ``None`` for a purely perceptual agent (no action is returned).
+        integrator: a name of :data:`~pcaif.core.integrators.INTEGRATORS` or an
+            :class:`~pcaif.core.integrators.Integrator`.
+
+    Raises:
+        ValueError: an unknown integrator name.
     """
 
-    def __init__(self, energy: Energy, cause_rates: Mapping[str, float], action_map: ActionMap | None = None):
+    def __init__(
+        self,
+        energy: Energy,
+        cause_rates: Mapping[str, float],
+        action_map: ActionMap | None = None,
+        integrator: str | Integrator = "euler",
+    ):
         self.energy = energy
         self.cause_rates = dict(cause_rates)
         self.action_map = action_map
+        self.integrator = get_integrator(integrator)
 
     def __call__(self, beliefs: Beliefs, inputs: Inputs, action: torch.Tensor | None, sizes: StepSizes) -> Update:
         """The :class:`Update` of one plant step.
@@ -127,19 +143,15 @@ class UpdateFunction:
         wrt_beliefs = leaves(beliefs)
         obs_p = self._proprio_obs(inputs)
         obs_p = None if obs_p is None else obs_p.detach().requires_grad_()
+        wrt, structure = flatten_beliefs(wrt_beliefs)
+        rates = [r for name, has_v in structure for r in ([1.0, self.cause_rates.get(name, 1.0)] if has_v else [1.0])]
         with torch.enable_grad():
             free_energy, terms = self.energy(self._with_proprio_obs(inputs, obs_p), wrt_beliefs)
-            wrt = [t for pair in wrt_beliefs.values() for t in pair if t is not None]
-            wrt += [obs_p] if obs_p is not None else []
-            grads = list(torch.autograd.grad(free_energy.sum(), wrt, allow_unused=True))
-        new_beliefs = {}
-        for name, (mu_x, mu_v) in wrt_beliefs.items():
-            new_x = _descend(mu_x, grads.pop(0), dt)
-            new_v = None if mu_v is None else _descend(mu_v, grads.pop(0), dt, self.cause_rates.get(name, 1.0))
-            new_beliefs[name] = (new_x, new_v)
+            new, other_grads = self.integrator.step(free_energy, wrt, rates, [] if obs_p is None else [obs_p], dt)
+        new_beliefs = unflatten_beliefs(iter(new), structure)
         new_action = None
         if obs_p is not None:
-            grad_o = grads.pop(0)
+            grad_o = other_grads[0]
             grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
             new_action = self.action_map.update(action, grad_o, dt_action, wrt_beliefs, new_beliefs).detach()
         return Update(new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()})
@@ -157,9 +169,3 @@ class UpdateFunction:
         if obs_p is not None:
             inputs[self.action_map.unit][self.action_map.modality] = obs_p
         return inputs
-
-
-def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float = 1.0) -> torch.Tensor:
-    """``μ̃ + dt (D μ̃ − rate ∂F/∂μ̃)``, detached (``grad=None``: ``F`` does not depend on ``μ̃``)."""
-    grad = torch.zeros_like(mu) if grad is None else grad
-    return (mu + dt * (shift(mu) - rate * grad)).detach()

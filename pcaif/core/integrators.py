@@ -1,0 +1,222 @@
+r"""How one step of the belief flow is taken: a name-to-class registry of integrators.
+
+Every integrator advances the beliefs of each agent along the flow of ``eq:hidden_update`` and ``eq:v_update``
+
+    dμ̃/dt = D μ̃ − R ∂F/∂μ̃
+
+over one step ``δ`` (``R`` is 1 on the states and the unit's ``cause_rate`` on its causes), from one free
+energy ``F (B,)`` evaluated at the beliefs, and returns from the same autograd call ``∂F/∂y`` for the other
+tensors ``y`` it is given (the proprioceptive observation, for the action of ``eq:motor``).
+
+* ``"euler"`` (:class:`Euler`, the default): the paper's explicit step ``μ̃ ← μ̃ + δ (D μ̃ − R ∂F/∂μ̃)``.
+  It is stable while ``δ λ_max(R H) < 2``, ``H`` the Hessian of ``F``: a stiff precision needs substeps.
+* ``"implicit"`` (:class:`LinearlyImplicitEuler`): ``μ̃ ← μ̃ + δ (I + δ R H₊)⁻¹ (D μ̃ − R ∂F/∂μ̃)``, one
+  linearised backward-Euler step of the gradient (the shift ``D`` stays explicit), per agent: its stiff
+  modes are damped at any ``δ λ_max``, at the cost of the agent's Hessian and one eigendecomposition a step.
+
+Both have the same fixed points (where ``D μ̃ = R ∂F/∂μ̃``).
+
+    >>> get_integrator("implicit")
+    LinearlyImplicitEuler(hessian_every=1)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from types import MappingProxyType
+from typing import ClassVar, NamedTuple
+
+import torch
+from torch.fx.experimental.proxy_tensor import get_proxy_mode
+
+from .generalized import shift
+
+__all__ = ["Euler", "INTEGRATORS", "Integrator", "LinearlyImplicitEuler", "get_integrator", "per_agent_hessian"]
+
+
+class Integrator:
+    """One step of the belief flow. Subclasses set :attr:`name` and implement :meth:`step`."""
+
+    name: ClassVar[str]
+
+    def step(
+        self,
+        free_energy: torch.Tensor,
+        beliefs: Sequence[torch.Tensor],
+        rates: Sequence[float],
+        others: Sequence[torch.Tensor],
+        dt: float,
+    ) -> tuple[list[torch.Tensor], list[torch.Tensor | None]]:
+        """The beliefs after one step ``dt``, and ``∂F/∂y`` for each ``y`` of ``others``.
+
+        Args:
+            free_energy: ``F (B,)``, computed (with its graph) from ``beliefs`` and ``others``.
+            beliefs: the leaves ``F`` was computed from, each ``(B, K, *S)`` (a unit's ``μ̃ₓ`` or ``μ̃ᵥ``).
+            rates: ``R`` for each tensor of ``beliefs`` (1 for states, the unit's ``cause_rate`` for causes).
+            others: more leaves whose gradient is wanted (not stepped).
+            dt: the step ``δ``.
+
+        Returns:
+            ``(new beliefs, detached, in order; gradients of others, None where F does not depend on one)``.
+        """
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class Euler(Integrator):
+    """The paper's explicit step ``μ̃ ← μ̃ + δ (D μ̃ − R ∂F/∂μ̃)`` (``eq:hidden_update``, ``eq:v_update``)."""
+
+    name = "euler"
+
+    def step(self, free_energy, beliefs, rates, others, dt):
+        grads = list(torch.autograd.grad(free_energy.sum(), [*beliefs, *others], allow_unused=True))
+        new = [_descend(mu, grad, dt, rate) for mu, grad, rate in zip(beliefs, grads[: len(beliefs)], rates, strict=True)]
+        return new, grads[len(beliefs) :]
+
+
+class LinearlyImplicitEuler(Integrator):
+    r"""One linearly implicit (Rosenbrock–Euler) step of the gradient, per agent:
+
+        Δμ = δ (I + δ R H₊)⁻¹ (D μ̃ − R ∂F/∂μ̃)
+
+    over the agent's beliefs flattened into one vector of ``N`` entries (every unit's states and causes).
+    ``H`` is the agent's ``(N, N)`` block of the Hessian of ``Σ_b F_b`` (:func:`per_agent_hessian`);
+    the eigenvalues of ``R^½ H R^½`` are clamped at zero (``H₊``), so the step contracts every stiff mode
+    and amplifies a direction of negative curvature no more than an explicit step does. The shift ``D μ̃``
+    (the path's own motion) stays explicit. For a quadratic ``F`` of one order (no shift) it is backward
+    Euler of the gradient flow, stable at any step; where ``δ H`` is small it is the Euler step.
+
+    A step costs ``N`` Hessian-vector products (one batched backward pass) and a ``(B, N, N)``
+    eigendecomposition. It runs eagerly only: traced for :meth:`~pcaif.Agent.compile_update` it raises
+    ``NotImplementedError``.
+
+    Args:
+        hessian_every: recompute ``H`` every this many steps and reuse its eigendecomposition in between
+            (the gradient is always new). 1, the default, keeps the update a pure function; more makes
+            this object hold the last ``H``, dropped when the beliefs' shapes or the rates change (not by
+            :meth:`~pcaif.Agent.reset`: call :meth:`forget`), so that an :meth:`~pcaif.Agent.update`
+            call advances it.
+
+    Raises:
+        ValueError: ``hessian_every`` is not an integer >= 1.
+    """
+
+    name = "implicit"
+
+    def __init__(self, hessian_every: int = 1):
+        if isinstance(hessian_every, bool) or not isinstance(hessian_every, int) or hessian_every < 1:
+            raise ValueError(f"integrator 'implicit': hessian_every must be an integer >= 1, got {hessian_every!r}")
+        self.hessian_every = hessian_every
+        self._last: _Curvature | None = None
+
+    def forget(self) -> None:
+        """Drop the kept ``H`` (with ``hessian_every > 1``): the next step computes it."""
+        self._last = None
+
+    def step(self, free_energy, beliefs, rates, others, dt):
+        _refuse_tracing()
+        n, key = len(beliefs), (tuple([(mu.shape, mu.dtype, mu.device) for mu in beliefs]), tuple(rates))
+        last = self._last if self._last is not None and self._last.key == key else None
+        fresh = last is None or last.age + 1 >= self.hessian_every
+        grads = torch.autograd.grad(free_energy.sum(), [*beliefs, *others], allow_unused=True, create_graph=fresh)
+        belief_grads = [torch.zeros_like(mu) if g is None else g for mu, g in zip(beliefs, grads[:n], strict=True)]
+        root = _flatten([torch.full_like(mu[:1], r**0.5) for mu, r in zip(beliefs, rates, strict=True)])[0]  # (N,): √R
+        if fresh:  # R^½ H R^½: symmetric, with the eigenvalues of R H
+            last = _Curvature(key, 0, *_clamped_eigh(root[:, None] * per_agent_hessian(belief_grads, beliefs).detach() * root))
+        else:
+            last = last._replace(age=last.age + 1)
+        self._last = last if self.hessian_every > 1 else None
+        force = _flatten([shift(mu) - r * g for mu, g, r in zip(beliefs, belief_grads, rates, strict=True)]).detach()  # (B, N)
+        delta = dt * root * _damped_solve(last.curvature, last.basis, force / root, dt)
+        steps = delta.split([mu[0].numel() for mu in beliefs], dim=1)
+        new = [(mu + d.reshape(mu.shape)).detach() for mu, d in zip(beliefs, steps, strict=True)]
+        return new, [None if g is None else g.detach() for g in grads[n:]]
+
+    def __repr__(self) -> str:
+        return f"LinearlyImplicitEuler(hessian_every={self.hessian_every})"
+
+
+class _Curvature(NamedTuple):
+    """The kept eigendecomposition of ``R^½ H R^½``, for beliefs of ``key``, computed ``age`` steps ago."""
+
+    key: tuple
+    age: int
+    curvature: torch.Tensor  #: ``(B, N)`` eigenvalues, clamped at 0
+    basis: torch.Tensor  #: ``(B, N, N)`` eigenvectors (columns)
+
+
+def per_agent_hessian(grads: Sequence[torch.Tensor], beliefs: Sequence[torch.Tensor]) -> torch.Tensor:
+    """Each agent's block of the Hessian of ``Σ_b F_b`` with respect to its flattened beliefs, symmetrised.
+
+    The agents never interact, so the Hessian is block diagonal and ``N`` Hessian-vector products, each
+    with the same one-hot tangent for every agent, give all ``B`` blocks (one backward pass, batched).
+
+    Args:
+        grads: ``∂(Σ_b F_b)/∂μ`` for each tensor of ``beliefs``, computed with ``create_graph=True``.
+        beliefs: the leaves, each ``(B, *)``.
+
+    Returns:
+        ``(B, N, N)``, ``N`` the entries of one agent's beliefs.
+    """
+    flat = _flatten(grads)  # (B, N)
+    batch, n = flat.shape
+    if not flat.requires_grad:  # F is linear in the beliefs
+        return flat.new_zeros(batch, n, n)
+    tangents = torch.eye(n, dtype=flat.dtype, device=flat.device).unsqueeze(1).expand(n, batch, n)  # (N, B, N)
+    rows = torch.autograd.grad(flat, list(beliefs), grad_outputs=tangents, is_grads_batched=True, allow_unused=True)
+    rows = [mu.new_zeros(n, *mu.shape) if r is None else r for r, mu in zip(rows, beliefs, strict=True)]
+    hessian = torch.cat([r.reshape(n, batch, -1) for r in rows], dim=2).transpose(0, 1)  # (B, N, N): row i of each block
+    return 0.5 * (hessian + hessian.transpose(1, 2))
+
+
+def _clamped_eigh(matrix: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(eigenvalues clamped at 0 (B, N), eigenvectors (B, N, N))`` of symmetric ``matrix`` ``(B, N, N)``."""
+    curvature, basis = torch.linalg.eigh(matrix)
+    return curvature.clamp(min=0), basis
+
+
+def _damped_solve(curvature: torch.Tensor, basis: torch.Tensor, rhs: torch.Tensor, dt: float) -> torch.Tensor:
+    """``(I + dt M)⁻¹ rhs`` for ``M = Q diag(λ) Qᵀ`` given as ``λ`` ``(B, N)`` and ``Q`` ``(B, N, N)``: ``(B, N)``."""
+    coefficients = (basis.mT @ rhs.unsqueeze(-1)).squeeze(-1) / (1 + dt * curvature)
+    return (basis @ coefficients.unsqueeze(-1)).squeeze(-1)
+
+
+def _refuse_tracing() -> None:
+    """Raise inside ``make_fx`` or ``torch.compile`` (:meth:`~pcaif.Agent.compile_update`): the batched
+    Hessian-vector products do not trace, and unrolled into one product a column they make a graph that
+    inductor fails on (``RecursionError`` for an IE arm of 3 links)."""
+    if get_proxy_mode() is not None or torch.compiler.is_compiling():
+        raise NotImplementedError(
+            "integrator 'implicit' cannot be traced or compiled (compile_update): use the eager update, "
+            "or integrator 'euler' with substeps for a compiled one"
+        )
+
+
+def _flatten(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
+    """Each agent's entries of ``tensors`` ``(B, *)`` in one row: ``(B, N)``."""
+    return torch.cat([t.reshape(t.shape[0], -1) for t in tensors], dim=1)
+
+
+def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float = 1.0) -> torch.Tensor:
+    """``μ̃ + dt (D μ̃ − rate ∂F/∂μ̃)``, detached (``grad=None``: ``F`` does not depend on ``μ̃``)."""
+    grad = torch.zeros_like(mu) if grad is None else grad
+    return (mu + dt * (shift(mu) - rate * grad)).detach()
+
+
+#: the integrators by name (read-only)
+INTEGRATORS: MappingProxyType[str, type[Integrator]] = MappingProxyType({c.name: c for c in (Euler, LinearlyImplicitEuler)})
+
+
+def get_integrator(integrator: str | Integrator) -> Integrator:
+    """The integrator named ``integrator`` (a key of :data:`INTEGRATORS`), or ``integrator`` itself.
+
+    Raises:
+        ValueError: an unknown name (the message lists the valid ones), or neither a name nor an :class:`Integrator`.
+    """
+    if isinstance(integrator, Integrator):
+        return integrator
+    if isinstance(integrator, str) and integrator in INTEGRATORS:
+        return INTEGRATORS[integrator]()
+    raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)} or an Integrator, got {integrator!r}")
