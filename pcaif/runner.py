@@ -92,16 +92,22 @@ def run_task(
 
 
 def build_job(job) -> tuple[Any, Any]:
-    """``job.build()``, then the config's ``integrator.substeps`` set on the agent.
+    """``job.build()``, then the config's ``integrator.substeps`` and ``integrator.method`` set on the agent.
 
     Raises:
-        ConfigError: ``integrator.substeps`` other than 1 for a task whose agent does not integrate in time.
+        ConfigError: ``integrator.substeps`` other than 1, or a ``method`` other than ``euler``, for a task whose
+            agent does not integrate in time.
     """
     agent, plant = job.build()
+    settings = job.cfg.integrator
     if hasattr(agent, "substeps"):
-        agent.substeps = job.cfg.integrator.substeps
-    elif job.cfg.integrator.substeps != 1:
+        agent.substeps = settings.substeps
+    elif settings.substeps != 1:
         raise ConfigError(f"integrator.substeps: the agent of task '{job.name}' takes no Euler steps (substeps must be 1)")
+    if hasattr(agent, "integrator"):
+        agent.integrator = settings.make_integrator()
+    elif settings.method != "euler":
+        raise ConfigError(f"integrator.method: the agent of task '{job.name}' takes no integrator steps (method must be 'euler')")
     return agent, plant
 
 

@@ -304,3 +304,13 @@ def test_bench_stiffness_quick_run(monkeypatch, tmp_path):
     assert euler_1["status"] == "diverged" and euler_k["status"] == "ok" and euler_k["substeps"] > 1
     assert implicit["status"] == implicit_every["status"] == "ok" and implicit_every["hessian_every"] == 2
     assert {r["batch"] for r in rows if r["table"] == "cost"} == {1, 64}
+
+
+def test_the_runner_gives_a_task_the_configured_integrator():
+    from pcaif.runner import build_job, resolve_config
+    from pcaif.tasks import get_task
+
+    for task in ("reach", "random_reach"):
+        cfg = resolve_config(task, {"integrator": {"method": "implicit", "hessian_every": 2}})
+        agent, _ = build_job(get_task(task)(cfg))
+        assert agent.integrator.name == "implicit" and agent.integrator.hessian_every == 2, task

@@ -583,6 +583,7 @@ def build_ie_arm(
         action_map=action_map,
         dt_action=arm.proprio.dt_action,
         substeps=integrator.substeps,
+        integrator=integrator.make_integrator(),
     )
     world = {"objects": scene_specs(arm), "noise": proprio_noise(arm.proprio), "batch_size": batch_size, "device": device}
     if torque:

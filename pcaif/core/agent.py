@@ -305,8 +305,8 @@ class Agent(ResizableBuffers):
         if name is not None:
             raise DivergenceError(
                 f"unit '{name}': belief update at step {int(self.t)} produced NaN/Inf; the integration "
-                f"is unstable at dt={self.dt} with {self.substeps} substep(s): try a smaller dt, more substeps "
-                "or smaller precisions"
+                f"is unstable at dt={self.dt} with {self.substeps} substep(s): try a smaller dt, more substeps, "
+                "the implicit integrator (integrator.method=implicit) or smaller precisions"
             )
         raise DivergenceError(f"action produced NaN/Inf at step {int(self.t)}: try a smaller dt_action (now {self.dt_action})")
 
