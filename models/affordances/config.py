@@ -15,6 +15,8 @@ class AffordancesConfig(ArmTaskConfig):
     """Attributes:
     lengths, arm_init_deg, limits_deg: the arm.
     ball_start, ball_velocity, square_start, square_velocity: straight-line motion (units a step).
+    workspace: ``[xmin, ymin, xmax, ymax]`` walls around the base that the ball and the square bounce off (the
+        reference's 1600 × 1000 window, the base at its centre); ``[]`` for none.
     touch_radius: contact distance of the touch sensor and of ``ball_touched_step``.
     pi_visual: precision of object and hand positions, measured in units of the arm's reach.
     pi_dynamics: ``Πₓ`` of the intention dynamics.
@@ -30,6 +32,7 @@ class AffordancesConfig(ArmTaskConfig):
     ball_velocity: list[float] = dataclasses.field(default_factory=lambda: [-0.6, 1.6])
     square_start: list[float] = dataclasses.field(default_factory=lambda: [-250.0, 300.0])
     square_velocity: list[float] = dataclasses.field(default_factory=lambda: [1.7, 0.0])
+    workspace: list[float] = dataclasses.field(default_factory=lambda: [-800.0, -500.0, 800.0, 500.0])
     start_jitter: float = 0.0
     touch_radius: float = 40.0
     pi_visual: float = 4.0
@@ -41,6 +44,8 @@ class AffordancesConfig(ArmTaskConfig):
     def check(self) -> None:
         super().check()
         self.require_length(2, "ball_start", "ball_velocity", "square_start", "square_velocity")
+        if self.workspace:
+            self.require_length(4, "workspace")
         joints = len(self.lengths)
         if len(self.arm_init_deg) != joints or len(self.limits_deg) != joints:
             raise ConfigError(f"arm_init_deg and limits_deg need {joints} entries (one per length)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from pcaif import Agent, Sensor, SensorMap
+from pcaif.bodies.arm import ReachSensor
 from pcaif.bodies.touch import touch_unit
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
@@ -26,7 +27,7 @@ class AffordancesTask(ArmTask):
         arm, proprio_sensor, action_map = arm_unit(cfg, scale)
         sensors = [
             proprio_sensor,
-            Sensor(["hand", *OBJECTS], "arm", "vision", scale=1 / scale, stack=True),
+            ReachSensor(["hand", *OBJECTS], "arm", "vision", scale=1 / scale, stack=True, reach=1.0),  # seen within reach
             Sensor("touch_ball", "touch", "touch"),
         ]
         agent = Agent(

@@ -1,4 +1,4 @@
-"""The generative process of ``affordances``: the arm with a ball and a square moving in straight lines."""
+"""The generative process of ``affordances``: the arm with a ball and a square moving in straight lines inside walls."""
 
 from __future__ import annotations
 
@@ -9,12 +9,22 @@ from .config import AffordancesConfig
 from .model import OBJECTS
 
 
+def walls(cfg: AffordancesConfig, size: float) -> list[float] | None:
+    """The box that the centre of an object of radius ``size`` bounces in: the workspace less ``size`` (its edge
+    meets the wall), or ``None`` without a workspace."""
+    if not cfg.workspace:
+        return None
+    xmin, ymin, xmax, ymax = cfg.workspace
+    return [xmin + size, ymin + size, xmax - size, ymax - size]
+
+
 def scene_plant(cfg: AffordancesConfig) -> ArmWorld:
-    """The arm with the ball and the square moving in straight lines."""
+    """The arm with the ball and the square moving in straight lines, bouncing off the workspace's walls."""
     size = cfg.touch_radius / 2
+    box = walls(cfg, size)
     objects = [
-        ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=size),
-        ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=size),
+        ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, box, size=size),
+        ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, box, size=size),
     ]
     noise = plant_noise(cfg.proprio, cfg.noise_visual, ("hand", *OBJECTS))
     return ArmWorld(

@@ -1,13 +1,15 @@
-"""Pieces of a joint-angle arm's model: the hand position of every entity's configuration, and touch as a latch."""
+"""Pieces of a joint-angle arm's model: the hand position of every entity's configuration, positions seen within
+the arm's reach, and touch as a latch."""
 
 from __future__ import annotations
 
 import torch
 from torch import nn
 
+from ..core import Sensor
 from ..kinematics import planar_forward_kinematics
 
-__all__ = ["HandPositions", "Latch"]
+__all__ = ["HandPositions", "ReachSensor", "Latch"]
 
 
 class HandPositions(nn.Module):
@@ -20,6 +22,32 @@ class HandPositions(nn.Module):
 
     def forward(self, x: torch.Tensor, v=None) -> torch.Tensor:
         return planar_forward_kinematics(x, self.lengths)[..., -1, :] / self.scale
+
+
+class ReachSensor(Sensor):
+    r"""A :class:`~pcaif.Sensor` of positions around the base that sees a point beyond the arm's reach ``ρ`` at the
+    edge of the reach, in its direction: ``o · min(1, ρ / |o|)`` (after ``scale``).
+
+    An entity's configuration ``θ`` can only put its hand ``g(θ)`` inside the reach. For a point ``d`` beyond it the
+    error of ``½ π |o − g(θ)|²`` cannot vanish, and the energy's curvature at the stretched posture, ``π (JᵀJ + d R)``
+    (``R`` the distances from the joints to the hand), grows with ``d`` until the explicit Euler step diverges; seen at
+    the edge, a point out of reach is the stretched posture toward it, as stiff as any other.
+
+    Args:
+        reach: ``ρ``, in the sensor's units (``1`` for positions divided by the arm's length).
+        others: as :class:`~pcaif.Sensor`, with one sample of positions ``(…, 2)`` (no embedded orders).
+    """
+
+    def __init__(self, *args, reach: float, **kwargs):
+        super().__init__(*args, **kwargs)
+        if not reach > 0 or self.embed_orders != 1 or (len(self.sources) > 1 and not self.stack):
+            raise ValueError(f"reach sensor '{self.unit}/{self.modality}': needs reach > 0 and positions of one order")
+        self.reach = reach
+
+    def read(self, obs):
+        value, history = super().read(obs)
+        norm = value.norm(dim=-1, keepdim=True)
+        return torch.where(norm > self.reach, value * (self.reach / norm), value), history
 
 
 class Latch(nn.Module):

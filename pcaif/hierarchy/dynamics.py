@@ -4,7 +4,8 @@ Each takes the frames ``x (B, E, L, 4)`` and the hidden causes ``ṽ (B, Kv, C, 
 for every frame, on the link positions only (:func:`position_force`); the errors of the IE link carry it to the
 joint angles.
 
-* :class:`ExtrinsicAttractor`: links toward targets held by hidden causes, ``f = k (v − p) + v'`` (``eq:attr``);
+* :class:`ExtrinsicAttractor`: links toward targets held by hidden causes, ``f = k sat(v − p) + v'`` (``eq:attr``), a
+  pull bounded at :data:`PULL_RADIUS`;
 * :class:`LinkAttractor`: a link toward another link of the same unit (``fig:others_body``);
 * :class:`Repulsion`: every link out of discs around obstacle causes;
 * :class:`LineAttractor`, :class:`CircleAttractor`: a link moved along a line or a circle (``fig:example_circular``);
@@ -21,6 +22,8 @@ from torch import nn
 from ..kinematics.planar import closest_points_on_segments
 
 __all__ = [
+    "PULL_RADIUS",
+    "saturate",
     "position_force",
     "ExtrinsicAttractor",
     "LinkAttractor",
@@ -29,6 +32,18 @@ __all__ = [
     "CircleAttractor",
     "SumDynamics",
 ]
+
+
+#: ``r`` of :class:`ExtrinsicAttractor`, in model units (about one link each): a target farther than ``r`` pulls as
+#: hard as one at ``r``. A smaller ``r`` slows the approach from afar (``random_reach`` at 1: 81.6 mean steps and one
+#: miss in 20, against 60.6 and none for the linear pull), a larger one bends an arm stretched toward a target out of
+#: reach (about 2°, 4.5° and 7° off its direction after 1500 steps at 1, 1.5 and 2).
+PULL_RADIUS = 1.5
+
+
+def saturate(d: torch.Tensor, radius: float) -> torch.Tensor:
+    """``d / max(1, |d| / r)``: the vectors ``d (…, 2)`` themselves up to length ``r`` (bit for bit), of length ``r`` beyond."""
+    return d / (d.norm(dim=-1, keepdim=True) / radius).clamp_min(1.0)
 
 
 def position_force(x: torch.Tensor, entity: int, force: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
@@ -42,15 +57,22 @@ def position_force(x: torch.Tensor, entity: int, force: torch.Tensor, links: tor
 
 
 class ExtrinsicAttractor(nn.Module):
-    r"""Pull chosen links' positions toward hidden-cause targets: ``f = k (v − p) + v'``.
+    r"""Pull chosen links' positions toward hidden-cause targets: ``f = k sat(v − p) + v'`` (``eq:attr``).
 
     The cause path ``ṽ (B, Kv, C, 2)`` holds target positions; cause ``c`` attracts link ``links[c]``
     of entity ``entity``. With two cause orders the target's velocity is added (as in
     :class:`~pcaif.Attractor`), so moving targets are followed without lag.
 
-    With ``max_speed`` the pull saturates, ``k (v − p) · min(1, s / (k |v − p|))``: far from the target
-    the link's belief moves at speed ``s`` (so the rest of the hierarchy keeps up with it and the IE
-    errors stay small), near it the pull is the linear one, with a high gain ``k`` for a fast final approach.
+    The pull is bounded: ``sat(d) = d / max(1, |d| / r)`` (:func:`saturate`) is the linear pull up to the
+    ``radius`` ``r`` and as strong as at ``r`` beyond it. With a linear pull a far target makes the link's belief
+    run away from the body at a speed that grows with the distance: the IE errors grow with it, and so does the
+    curvature of the IE energy in the angles (its second-order term is ``∝ ε``), until the explicit Euler step
+    diverges (the default IE arm did within 15 steps for a target ten arm lengths away). Bounded, a target out of
+    reach leaves the arm stretched toward it.
+
+    With ``max_speed`` the pull is also capped at speed ``s``: far from the target the link's belief moves at
+    ``s`` (so the rest of the hierarchy keeps up with it and the IE errors stay small), near it the pull is the
+    linear one, with a high gain ``k`` for a fast final approach.
 
     The target is taken as given by default (``detach_target``): the attractor's energy has no gradient
     on the cause, so the agent does not explain a lagging hand by believing the target closer to it (that
@@ -59,8 +81,9 @@ class ExtrinsicAttractor(nn.Module):
     Args:
         links: link index for each attracting cause (``-1`` entries are skipped: obstacles).
         gain: ``k``; entity: which entity's links are pulled.
-        max_speed: ``s`` (model units per unit time), ``None`` for the linear pull.
+        max_speed: ``s`` (model units per unit time), ``None`` for no speed cap.
         detach_target: no gradient from the attractor to the target causes.
+        radius: ``r`` (model units), default :data:`PULL_RADIUS`; ``None`` for the linear pull at any distance.
     """
 
     def __init__(
@@ -70,19 +93,24 @@ class ExtrinsicAttractor(nn.Module):
         entity: int = 0,
         max_speed: float | None = None,
         detach_target: bool = True,
+        radius: float | None = PULL_RADIUS,
     ):
         super().__init__()
         if max_speed is not None and max_speed <= 0:
             raise ValueError(f"extrinsic attractor: max_speed must be > 0 (or None), got {max_speed}")
+        if radius is not None and not radius > 0:
+            raise ValueError(f"extrinsic attractor: radius must be > 0 (or None), got {radius}")
         self.register_buffer("causes", torch.tensor([c for c, j in enumerate(links) if j >= 0]))
         self.register_buffer("links", torch.tensor([j for j in links if j >= 0]))
         self.gain, self.entity, self.max_speed, self.detach_target = gain, entity, max_speed, detach_target
+        self.radius = radius
 
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         v = v.detach() if self.detach_target else v
         target = v[:, 0].index_select(1, self.causes)  # (B, C', 2)
         pos = x[:, self.entity].index_select(1, self.links)[..., :2]  # (B, C', 2)
-        pull = self.gain * (target - pos)
+        diff = target - pos
+        pull = self.gain * (diff if self.radius is None else saturate(diff, self.radius))
         if self.max_speed is not None:
             speed = pull.norm(dim=-1, keepdim=True)
             pull = pull * (self.max_speed / speed.clamp_min(self.max_speed))

@@ -7,9 +7,32 @@ from dataclasses import dataclass, field
 
 import torch
 
-__all__ = ["ObjectSpec", "MovingObjects"]
+__all__ = ["ObjectSpec", "MovingObjects", "reflect"]
 
 MOTIONS = ("static", "linear", "rotating")
+
+
+def reflect(x: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Points of a straight line folded into the box ``[lo, hi]`` by mirrors at its walls, however far out they lie.
+
+    A point past one wall is its mirror image ``2 hi − x`` (or ``2 lo − x``); a point past several is the
+    triangle wave ``lo + w − |u − w|``, ``w = hi − lo``, ``u = (x − lo) mod 2w``, reflected ``⌊(x − lo) / w⌋`` times.
+
+    Args:
+        x, lo, hi: broadcastable tensors (e.g. ``(B, N, 2)``); an infinite wall never reflects.
+
+    Returns:
+        ``(folded, odd)``: the folded points, and for each coordinate whether it was reflected an odd number of
+        times (its direction of travel is reversed).
+    """
+    inside = (x >= lo) & (x <= hi)
+    once = torch.where(x < lo, 2 * lo - x, 2 * hi - x)  # past one wall: its mirror image
+    single = ~inside & (once >= lo) & (once <= hi)
+    width = hi - lo
+    turns = torch.floor((x - lo) / width)
+    folded = lo + width - (torch.remainder(x - lo, 2 * width) - width).abs()
+    odd = single | (~inside & ~single & (torch.remainder(turns, 2) == 1))
+    return torch.where(inside, x, torch.where(single, once, folded)), odd
 
 
 @dataclass
@@ -26,7 +49,8 @@ class ObjectSpec:
             (``B`` different scenes in one call).
         start_jitter: std of a Gaussian perturbation of ``start`` drawn from the plant's generator.
         bounds: ``[xmin, ymin, xmax, ymax]`` box that a linear object bounces in (or one box per batch
-            element), or ``None``.
+            element), or ``None``; a linear object must start inside it, and is reflected at its walls
+            however fast it moves (:func:`reflect`).
         size: radius (ball) or half side (square), for drawing and clearance.
     """
 
@@ -52,6 +76,17 @@ class ObjectSpec:
                 raise ValueError(
                     f"object '{self.name}': bounds must be [xmin, ymin, xmax, ymax] (or one per batch element), got {self.bounds}"
                 )
+            if self.motion == "linear":
+                self._check_start_inside(box)
+
+    def _check_start_inside(self, box: torch.Tensor) -> None:
+        start = torch.as_tensor(self.start, dtype=torch.float64)
+        try:
+            inside = bool(((start >= box[..., :2]) & (start <= box[..., 2:])).all())
+        except RuntimeError:  # start and bounds for different batch sizes: MovingObjects names the mismatch
+            return
+        if not inside:
+            raise ValueError(f"object '{self.name}': start {self.start} lies outside its bounds {self.bounds}")
 
 
 class MovingObjects:
@@ -91,8 +126,11 @@ class MovingObjects:
     def reset(self, generator: torch.Generator) -> None:
         n = len(self.specs)
         noise = torch.randn((self.batch_size, n, 2), generator=generator, dtype=self.start.dtype, device=self.start.device)
-        self.position = self.start + self.jitter[:, None] * noise
-        self.vel = self.velocity.clone()
+        drawn = self.start + self.jitter[:, None] * noise
+        inside, turned = reflect(drawn, self.lo, self.hi)  # a jittered start of a linear object stays in its box
+        moving = self.moving[:, None]
+        self.position = torch.where(moving, inside, drawn)
+        self.vel = torch.where(moving & turned, -self.velocity, self.velocity)
         self.phase = self.phase0.expand(self.batch_size, n).clone()
         self._place_rotating()
 
@@ -102,9 +140,8 @@ class MovingObjects:
 
     def step(self) -> None:
         self.phase = self.phase + self.omega
-        moved = self.position + self.vel
-        below, above = moved < self.lo, moved > self.hi
-        moved = torch.where(below, 2 * self.lo - moved, torch.where(above, 2 * self.hi - moved, moved))
-        self.vel = torch.where(below | above, -self.vel, self.vel)
-        self.position = torch.where(self.moving[:, None], moved, self.position)
+        moved, turned = reflect(self.position + self.vel, self.lo, self.hi)
+        moving = self.moving[:, None]
+        self.vel = torch.where(moving & turned, -self.vel, self.vel)
+        self.position = torch.where(moving, moved, self.position)
         self._place_rotating()
