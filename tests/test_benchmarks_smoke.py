@@ -1,0 +1,73 @@
+"""Smoke runs of ``benchmarks/soak.py`` and ``benchmarks/settings_count.py`` with tiny arguments, into a temporary folder."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from pcaif.config import to_dict
+from pcaif.runner import resolve_config
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+@pytest.fixture
+def bench(monkeypatch, tmp_path):
+    """Import a benchmark script by name, with its results written under ``tmp_path``."""
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    results = importlib.import_module("_results")
+    monkeypatch.setattr(results, "RESULTS", tmp_path)
+    return importlib.import_module
+
+
+def test_soak_writes_a_row_per_task(bench, tmp_path):
+    soak = bench("soak")
+    assert soak.main(["--tasks", "reach,learn_kinematics", "--steps", "20", "--every", "5"]) == 0
+    record = json.loads((tmp_path / "soak.json").read_text())
+    assert {"command", "machine", "torch", "threads", "date", "rows"} <= record.keys()
+    reach, learn = record["rows"]
+    assert reach["task"] == "reach" and reach["status"] == "ok" and reach["steps"] == 20 and reach["failed_step"] is None
+    assert reach["belief_start"] == pytest.approx(math.radians(40.0))  # reach's belief starts at -40°
+    assert reach["belief_mid_step"] == 10 and reach["belief_end_step"] == 19
+    assert reach["belief_max"] >= max(reach["belief_start"], reach["belief_mid"], reach["belief_end"])
+    assert {"free_energy_final", "belief_max_unit", "ms_per_step", "revision"} <= reach.keys()
+    assert learn["status"] == "skipped" and "own loop" in learn["note"]
+
+
+def test_soak_reports_the_step_a_run_diverged_at(bench):
+    """``dt`` 3 (ten times reach's) makes the reflex arc blow up within a few dozen steps."""
+    row = bench("soak").soak("reach", 200, 0, 10, {"integrator.dt": 3.0})
+    assert row["status"] == "diverged" and 0 < row["failed_step"] < 200
+    assert row["belief_end_step"] == row["failed_step"] - 1
+    assert f"step {row['failed_step']}" in row["error"]
+
+
+def test_leaf_keys_are_dotted_and_lists_are_values(bench):
+    settings = bench("settings_count")
+    assert settings.leaf_keys({"a": {"b": 1, "c": [{"x": 1}]}, "d": 2, "e": {}}) == ["a.b", "a.c", "d", "e"]
+    assert settings.merge({"a": {"b": 1}}, {"a": {"c": 2}, "d": {"e": 3}}) == {"a": {"b": 1, "c": 2}, "d": {"e": 3}}
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
+def test_settings_count_writes_a_row_per_task(bench, tmp_path):
+    if subprocess.run(["git", "rev-parse", "HEAD"], cwd=BENCHMARKS, capture_output=True).returncode != 0:
+        pytest.skip("not a git checkout")
+    settings = bench("settings_count")
+    assert settings.main(["--tasks", "reach_avoid"]) == 0
+    record = json.loads((tmp_path / "settings_count.json").read_text())
+    assert {"command", "date", "rows"} <= record.keys()
+    (row,) = record["rows"]
+    assert row["task"] == "reach_avoid" and row["now"] == len(row["keys_now"])
+    assert row["now"] <= row["now_from_presets"] + row["now_from_yaml"] + row["now_from_defaults"]
+    assert "task" not in row["keys_now"] and "presets" not in row["keys_now"]
+    tree = to_dict(resolve_config("reach_avoid"))
+    for key in row["keys_now"]:  # every counted setting is a key of the task's config tree
+        node = tree
+        for part in key.split("."):
+            node = node[part]
