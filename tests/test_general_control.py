@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import pytest
 
-from pcaif.runner import resolve_config, run_task as run_job
+from pcaif.runner import resolve_config
+from pcaif.runner import run_task as run_job
 from pcaif.tasks import get_task
 
 
