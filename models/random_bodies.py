@@ -17,7 +17,7 @@ from pcaif import Task
 from pcaif.bodies import ActuatorSettings, BodySettings, IEArmSettings, PostureSettings, build_ie_arm
 from pcaif.config import ConfigError, TaskConfig
 from pcaif.kinematics import chain, tree_forward_kinematics
-from pcaif.rollout import rollout
+from pcaif.rollout import Callback, rollout
 
 
 def _posture() -> PostureSettings:
@@ -72,11 +72,9 @@ def reach_body(arm: IEArmSettings, cfg: RandomBodiesConfig, seed: int) -> torch.
     built = build_ie_arm(arm, cfg.integrator, seed=seed, device=cfg.device)
     target, reach, dist = torch.tensor(arm.targets[0]["start"]), sum(arm.body.lengths), []
 
-    class Distance:
-        def on_start(self, agent, plant, obs): ...
+    class Distance(Callback):
         def on_step(self, t, out, obs, info, agent):
             dist.append(float((info["hand"][0].cpu().double() - target).norm()) / reach)
-        def on_end(self): ...
 
     rollout(built.agent, built.plant, cfg.steps, seed=seed, callbacks=[Distance()], progress=False)
     return torch.tensor(dist)

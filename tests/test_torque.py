@@ -83,7 +83,7 @@ class _Command(torch.nn.Module):
         self.model = model
 
     def forward(self, grad_obs, mu):
-        return self.model.update(None, grad_obs, 1.0, None, {"arm": (mu, None)})
+        return self.model.update(None, grad_obs, 1.0, {"arm": (mu, None)})
 
 
 def test_the_command_is_differentiable_in_the_declared_constants_and_beliefs():
@@ -109,7 +109,7 @@ def test_with_zero_errors_the_command_is_the_inverse_dynamics_of_the_believed_mo
     model = _map(limits=None)
     mu = torch.zeros(1, 3, 1, 2)
     mu[:, 1, 0], mu[:, 2, 0] = torch.tensor([0.2, -0.1]), torch.tensor([0.05, 0.3])
-    command = model.update(None, torch.zeros(1, 2, 2), 1.0, None, {"arm": (mu, None)})
+    command = model.update(None, torch.zeros(1, 2, 2), 1.0, {"arm": (mu, None)})
     i, b, g = torch.tensor(INERTIA), torch.tensor(DAMPING), torch.tensor(GEAR)
     assert_close(command, ((i * mu[:, 2, 0] + b * mu[:, 1, 0]) / g), {"rtol": 1e-6, "atol": 1e-7})
 
@@ -118,10 +118,10 @@ def test_the_command_respects_the_torque_limit_without_memory():
     model = _map(limits=0.5)
     mu = torch.zeros(1, 3, 1, 2)
     mu[:, 2, 0] = torch.tensor([10.0, -10.0])  # an acceleration far past what the limit gives
-    big = model.update(None, torch.zeros(1, 2, 2), 1.0, None, {"arm": (mu, None)})
+    big = model.update(None, torch.zeros(1, 2, 2), 1.0, {"arm": (mu, None)})
     assert_close(big, torch.tensor([[0.5, -0.5]]), EXACT)
     mu[:, 2, 0] = torch.tensor([0.01, 0.0])  # the next step's small ask is answered at once: nothing wound up
-    small = model.update(big, torch.zeros(1, 2, 2), 1.0, None, {"arm": (mu, None)})
+    small = model.update(big, torch.zeros(1, 2, 2), 1.0, {"arm": (mu, None)})
     assert_close(small, torch.tensor([[0.01 * INERTIA[0] / GEAR[0], 0.0]]), {"rtol": 1e-6, "atol": 1e-7})
 
 
@@ -144,9 +144,9 @@ def test_bad_constants_name_the_field(kwargs, message):
 def test_the_command_needs_angle_and_velocity_gradients_and_three_orders():
     model = _map()
     with pytest.raises(ValueError, match=r"\(B, 2, 2\)"):
-        model.update(None, torch.zeros(1, 1, 2), 1.0, None, {"arm": (torch.zeros(1, 3, 1, 2), None)})
+        model.update(None, torch.zeros(1, 1, 2), 1.0, {"arm": (torch.zeros(1, 3, 1, 2), None)})
     with pytest.raises(ValueError, match="needs 3 orders"):
-        model.update(None, torch.zeros(1, 2, 2), 1.0, None, {"arm": (torch.zeros(1, 2, 1, 2), None)})
+        model.update(None, torch.zeros(1, 2, 2), 1.0, {"arm": (torch.zeros(1, 2, 1, 2), None)})
 
 
 def test_torque_arm_rejects_bad_constants():

@@ -38,11 +38,11 @@ class ActionMap(nn.Module):
         """``(∂õ/∂a)ᵀ grad_obs``: ``grad_obs`` is ``(B, Ko, *O)``, the result ``(B, A)``."""
         raise NotImplementedError
 
-    def update(self, action: torch.Tensor, grad_obs: torch.Tensor, dt_action: float, old_beliefs, new_beliefs) -> torch.Tensor:
+    def update(self, action: torch.Tensor, grad_obs: torch.Tensor, dt_action: float, beliefs) -> torch.Tensor:
         """The new command: ``a ← clip(a − Δt_a (∂õ/∂a)ᵀ ∂F/∂õ)`` (``eq:motor``), clipped to ``limits``.
 
-        ``old_beliefs`` and ``new_beliefs`` are every unit's beliefs before and after the step, for maps whose
-        command also depends on them (:class:`TorqueActionMap`)."""
+        ``beliefs`` are every unit's beliefs after the step, for maps whose command also depends on them
+        (:class:`TorqueActionMap`)."""
         new = action - dt_action * self.vjp(action, grad_obs)
         return new if self.limits is None else torch.maximum(torch.minimum(new, self.limits), -self.limits)
 
@@ -197,8 +197,8 @@ class TorqueActionMap(ActionMap):
         """``a = (I α + b θ̇) / g``, unclipped: ``(B, J)``, ``(B, J)`` → ``(B, J)``."""
         return (self.inertia.to(acceleration) * acceleration + self.damping.to(acceleration) * velocity) / self.gear.to(acceleration)
 
-    def update(self, action, grad_obs, dt_action, old_beliefs, new_beliefs):
-        mu = new_beliefs[self.unit][0]  # (B, K, E, J) or (B, K, J)
+    def update(self, action, grad_obs, dt_action, beliefs):
+        mu = beliefs[self.unit][0]  # (B, K, E, J) or (B, K, J)
         if mu.shape[1] < 3:
             raise ValueError(f"torque action map: unit '{self.unit}' needs 3 orders (angle, velocity, acceleration), has {mu.shape[1]}")
         mu = mu[:, :, 0] if mu.dim() == 4 else mu

@@ -153,7 +153,7 @@ class UpdateFunction:
         if obs_p is not None:
             grad_o = other_grads[0]
             grad_o = torch.zeros_like(obs_p) if grad_o is None else grad_o
-            new_action = self.action_map.update(action, grad_o, dt_action, wrt_beliefs, new_beliefs).detach()
+            new_action = self.action_map.update(action, grad_o, dt_action, new_beliefs).detach()
         return Update(new_beliefs, new_action, free_energy.detach(), {k: v.detach() for k, v in terms.items()})
 
     def _proprio_obs(self, inputs: Inputs) -> torch.Tensor | None:
