@@ -543,11 +543,12 @@ def build_ie_arm(
     plan = _plan(arm, ie, target_links[0], starts, seed) if arm.plans() else None
     reach_posture = arm.posture.enabled and bool(arm.targets) and plan is None
     # a planned path or a potential posture moves the angles: the extrinsic attractor would pull the hand straight
-    dynamics = _extrinsic_dynamics(arm, ie, target_links, scale, attract=plan is None and not reach_posture)
+    pull_hand = plan is None and not reach_posture
+    dynamics = _extrinsic_dynamics(arm, ie, target_links, scale, attract=pull_hand)
     dynamics.parts.extend(paths)
     extrinsic = {"constraints": _obstacle_constraint(arm, ie, scale), "likelihoods": {"vision": vision}}
     if dynamics.parts or not reach_posture:  # with a potential posture and nothing else, the frames' motion is free
-        attracted = (target_links if plan is None and not reach_posture else []) + [p.link for p in paths]
+        attracted = (target_links if pull_hand else []) + [p.link for p in paths]
         extrinsic |= {"dynamics": dynamics, "dynamics_precision": _extrinsic_dynamics_precision(arm, links, attracted)}
     sensors = [proprio_sensor, Sensor("ends", "extrinsic", "vision", scale=1 / scale)]
     if names:  # hidden causes: the objects' positions, seen by vision
