@@ -7,8 +7,8 @@ from collections.abc import Mapping
 
 import torch
 
-from .buffers import ResizableBuffers
 from .errors import check_shape
+from .sensors import HistorySensor, backward_differences
 
 __all__ = ["AngleSensor", "unwrap_angles"]
 
@@ -50,7 +50,7 @@ def _check_angle_input(name: str, value: torch.Tensor, shape: torch.Size | None)
         raise ValueError(f"{name}: shape {tuple(value.shape)} contains NaN or Inf")
 
 
-class AngleSensor(ResizableBuffers):
+class AngleSensor(HistorySensor):
     """One modality of one unit: joint angles read from two observation keys holding their cosines and sines.
 
     The angles are unwrapped against the previous sample (:func:`unwrap_angles`), so a joint that turns past
@@ -76,8 +76,6 @@ class AngleSensor(ResizableBuffers):
             the message names the key and the shape.
     """
 
-    _resizable = ("history",)
-
     def __init__(
         self,
         cos_key: str,
@@ -95,10 +93,7 @@ class AngleSensor(ResizableBuffers):
         self.cos_key, self.sin_key, self.velocity_key = cos_key, sin_key, velocity_key
         self.sources = [cos_key, sin_key] + ([velocity_key] if velocity_key else [])
         self.unit, self.modality = unit, modality
-        self.orders, self.dt = orders, dt
-        # (B, orders, J) unwrapped angles, newest first (one sample with a velocity key)
-        self.register_buffer("history", None)
-        self.register_buffer("count", torch.zeros((), dtype=torch.long))
+        self.orders, self.dt = orders, dt  # the history: (B, orders, J) unwrapped angles (one with a velocity key)
 
     @property
     def _kept(self) -> int:
@@ -117,11 +112,7 @@ class AngleSensor(ResizableBuffers):
         if velocity is not None:
             return torch.stack([angles, velocity], dim=1), history
         n = int(min(self.count.item() + 1, self.orders))
-        orders, diff = [angles], history
-        for k in range(1, self.orders):
-            diff = (diff[:, :-1] - diff[:, 1:]) / self.dt
-            orders.append(diff[:, 0] if k < n else torch.zeros_like(angles))
-        return torch.stack(orders, dim=1), history
+        return backward_differences(angles, history, self.dt, self.orders, n), history
 
     def _inputs(self, obs: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """The checked ``(B, J)`` cosines, sines and velocities (``None`` without a velocity key)."""
@@ -139,12 +130,3 @@ class AngleSensor(ResizableBuffers):
                 f"previous angles have batch {self.history.shape[0]} (call reset() first)"
             )
         return cos, obs[self.sin_key], obs[self.velocity_key] if self.velocity_key else None
-
-    def commit(self, history: torch.Tensor | None) -> None:
-        if history is not None:
-            self._buffers["history"] = history  # a buffer: stored without nn.Module.__setattr__'s search
-            self.count += 1
-
-    def reset(self) -> None:
-        self.history = None
-        self.count.zero_()

@@ -10,10 +10,41 @@ from torch import nn
 from .buffers import ResizableBuffers
 from .errors import check_shape
 
-__all__ = ["Sensor", "SensorMap"]
+__all__ = ["HistorySensor", "Sensor", "SensorMap", "backward_differences"]
 
 
-class Sensor(ResizableBuffers):
+def backward_differences(sample: torch.Tensor, history: torch.Tensor, dt: float, orders: int, available: int) -> torch.Tensor:
+    """``(B, orders, *O)``: ``sample`` and, for ``k ≥ 1``, the ``k``-th backward difference of ``history``
+    ``(B, orders, *O)`` (newest first) divided by ``dtᵏ``, zero where fewer than ``k + 1`` samples are ``available``."""
+    out, diff = [sample], history
+    for k in range(1, orders):
+        diff = (diff[:, :-1] - diff[:, 1:]) / dt
+        out.append(diff[:, 0] if k < available else torch.zeros_like(sample))
+    return torch.stack(out, dim=1)
+
+
+class HistorySensor(ResizableBuffers):
+    """A sensor that keeps past samples: :meth:`read` returns the new history, :meth:`commit` stores it once
+    the agent's step succeeded (and counts the samples), :meth:`reset` forgets it."""
+
+    _resizable = ("history",)
+
+    def __init__(self):
+        super().__init__()
+        self.register_buffer("history", None)  # (B, K, *O), newest sample first
+        self.register_buffer("count", torch.zeros((), dtype=torch.long))
+
+    def commit(self, history: torch.Tensor | None) -> None:
+        if history is not None:
+            self._buffers["history"] = history  # a buffer: stored without nn.Module.__setattr__'s search
+            self.count += 1
+
+    def reset(self) -> None:
+        self.history = None
+        self.count.zero_()
+
+
+class Sensor(HistorySensor):
     """One modality of one unit, fed from one or more keys of the plant's observations.
 
     Args:
@@ -27,8 +58,6 @@ class Sensor(ResizableBuffers):
         scale: factor applied to the samples (a change of units at the sensory edge).
         stack: the sources are entities stacked on a new axis after the order axis, not orders.
     """
-
-    _resizable = ("history",)
 
     def __init__(
         self,
@@ -51,8 +80,6 @@ class Sensor(ResizableBuffers):
         self.embed_orders = 1 if as_orders else orders
 
         self.dt = dt
-        self.register_buffer("history", None)  # (B, orders, *O), newest sample first
-        self.register_buffer("count", torch.zeros((), dtype=torch.long))
 
     def read(self, obs: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Return the observation ``(B, Ko, *O)`` and the new history (committed by :meth:`commit`).
@@ -82,20 +109,7 @@ class Sensor(ResizableBuffers):
         else:
             history = torch.cat([sample.unsqueeze(1), self.history[:, :-1]], dim=1)
         n = int(min(self.count.item() + 1, self.embed_orders))
-        orders, diff = [sample], history
-        for k in range(1, self.embed_orders):
-            diff = (diff[:, :-1] - diff[:, 1:]) / self.dt
-            orders.append(diff[:, 0] if k < n else torch.zeros_like(sample))
-        return torch.stack(orders, dim=1), history
-
-    def commit(self, history: torch.Tensor | None) -> None:
-        if history is not None:
-            self._buffers["history"] = history  # a buffer: stored without nn.Module.__setattr__'s search
-            self.count += 1
-
-    def reset(self) -> None:
-        self.history = None
-        self.count.zero_()
+        return backward_differences(sample, history, self.dt, self.embed_orders, n), history
 
 
 class SensorMap(nn.Module):
