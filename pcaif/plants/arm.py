@@ -87,15 +87,21 @@ class ArmWorld:
         self.objects.reset(self.generator)
         return self.observe()[0]
 
+    _COMMAND = "arm action"  #: how errors name the command
+
     def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]:
         if action is None:
             action = torch.zeros_like(self.angles)
-        check_tensor("arm action", action, (self.batch_size, self.joints))
-        new = torch.clamp(self.angles + self.dt * action.to(self.angles), self.lo, self.hi)
-        self.velocities = (new - self.angles) / self.dt
-        self.angles = new
+        check_tensor(self._COMMAND, action, (self.batch_size, self.joints))
+        self._move(action.to(self.angles))
         self.objects.step()
         return self.observe()
+
+    def _move(self, action: torch.Tensor) -> None:
+        """Advance the joints by one step of the command ``(B, J)``: here a velocity, ``θ ← clip(θ + Δt a)``."""
+        new = torch.clamp(self.angles + self.dt * action, self.lo, self.hi)
+        self.velocities = (new - self.angles) / self.dt
+        self.angles = new
 
     @classmethod
     def from_body(cls, body: BodySpec, **kwargs) -> ArmWorld:

@@ -6,10 +6,7 @@ from collections.abc import Sequence
 
 import torch
 
-from ..core.errors import check_tensor
-from ..kinematics.tree import BodySpec
 from .arm import ArmWorld
-from .base import Observation
 
 __all__ = ["TorqueArm"]
 
@@ -57,19 +54,12 @@ class TorqueArm(ArmWorld):
             torque_limit,
         )
 
-    def step(self, action: torch.Tensor | None) -> tuple[Observation, Observation]:
-        if action is None:
-            action = torch.zeros_like(self.angles)
-        check_tensor("arm torque", action, (self.batch_size, self.joints))
-        torque = self.gear * action.to(self.angles).clamp(-self.torque_limit, self.torque_limit)
+    _COMMAND = "arm torque"
+
+    def _move(self, torque: torch.Tensor) -> None:
+        torque = self.gear * torque.clamp(-self.torque_limit, self.torque_limit)
         velocities = self.velocities + self.dt * (torque - self.damping * self.velocities) / self.inertia
         new = torch.clamp(self.angles + self.dt * velocities, self.lo, self.hi)
         stopped = (new <= self.lo) | (new >= self.hi)
         self.velocities = torch.where(stopped, torch.zeros_like(velocities), velocities)
         self.angles = new
-        self.objects.step()
-        return self.observe()
-
-    @classmethod
-    def from_body(cls, body: BodySpec, **kwargs) -> TorqueArm:
-        return cls(body.lengths, body.init_deg, limits_deg=body.limits_deg, parents=body.parents, **kwargs)
