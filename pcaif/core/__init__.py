@@ -1,5 +1,6 @@
 """Core of pcaif: precisions, units, the agent, sensors, action maps, intentions."""
 
+from ._jvp import load_jvp_decompositions
 from .action import ActionMap, LinearActionMap, TorqueActionMap
 from .agent import Agent, StepOutput
 from .errors import DivergenceError
@@ -10,6 +11,8 @@ from .precision import Precision, gaussian_energy
 from .sensors import Sensor, SensorMap
 from .unit import Beliefs, Constraint, Likelihood, Prior, Unit, generalized_prediction
 from .update import Inputs, StepSizes, Update, UpdateFunction
+
+load_jvp_decompositions()  # before any unit's jvp: torch warns about its own internals on the first one
 
 __all__ = [
     "ActionMap",
