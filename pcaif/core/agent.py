@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
@@ -78,11 +79,13 @@ class Agent(ResizableBuffers):
         integrator: str | Integrator = "euler",
     ):
         super().__init__()
+        if not units:
+            raise ValueError("agent: needs at least one unit, got none")
         names = [u.name for u in units]
         if len(set(names)) != len(names):
             raise ValueError(f"agent: unit names must be unique, got {names}")
-        if dt <= 0 or (dt_action is not None and dt_action <= 0):
-            raise ValueError(f"agent: dt and dt_action must be > 0, got {dt}, {dt_action}")
+        if not all(step > 0 and math.isfinite(step) for step in (dt, dt if dt_action is None else dt_action)):
+            raise ValueError(f"agent: dt and dt_action must be finite and > 0, got {dt}, {dt_action}")
         self.units = nn.ModuleDict({u.name: u for u in units})
         if len({u.batch_size for u in units}) > 1:
             raise ValueError(f"agent: units have different batch sizes {[u.batch_size for u in units]}")
