@@ -3,6 +3,7 @@
 pcaif list
 pcaif run [TASK] [--steps N] [--seed S] [--out DIR] [--set key=value]… [--gif] [--no-progress]
 pcaif train [CONFIG] [--out DIR] [--set key=value]… [--no-progress]
+pcaif tune TASK --param key=spec… [--space FILE] --metric NAME [--direction D] [--trials N] [--set key=value]… (see pcaif.tune)
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from .config import ConfigError, parse_overrides
 from .core.errors import DivergenceError
 from .runner import run_task, task_of_config
 from .tasks import DEFAULT_TASK, list_tasks
+from .tune import add_arguments as add_tune_arguments
+from .tune import command as tune_command
 
 TRAIN_DEFAULT = "learn_kinematics"  #: the training job of ``pcaif train`` when the config names none
 
@@ -37,11 +40,14 @@ def _parser() -> argparse.ArgumentParser:
             "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override a config key"
         )
         command.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_tune_arguments(sub.add_parser("tune", help="search a task's settings with Optuna (the tune extra)"))
     return parser
 
 
 def _run(args) -> dict:
     overrides = parse_overrides(args.overrides)
+    if args.command == "tune":
+        return tune_command(args, overrides)
     progress = False if args.no_progress else None
     if args.command == "train":
         task = task_of_config(args.config, TRAIN_DEFAULT) if args.config else TRAIN_DEFAULT
