@@ -272,6 +272,8 @@ class Unit(ResizableBuffers):
 
     def check_reset(self, batch_size: int) -> None:
         """Raise before anything changes if the unit cannot be reset to ``batch_size`` agents."""
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"unit '{self.name}': batch_size must be an integer >= 1, got {batch_size!r}")
         per_agent = self.init_cause is not None and self.init_cause.dim() > len(self.cause_shape)
         if per_agent and self.init_cause.shape[0] != batch_size:
             raise ValueError(
