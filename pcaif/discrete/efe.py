@@ -21,7 +21,15 @@ from .inference import joint
 from .model import DiscreteModel, log_stable
 from .policies import Policies
 
-__all__ = ["PolicyEvaluation", "PrefixLevel", "policy_tree", "evaluate_policies", "policy_posterior", "marginal_next_state"]
+__all__ = [
+    "PolicyEvaluation",
+    "PrefixLevel",
+    "check_posteriors",
+    "evaluate_policies",
+    "marginal_next_state",
+    "policy_posterior",
+    "policy_tree",
+]
 
 
 class PolicyEvaluation(NamedTuple):
@@ -92,6 +100,7 @@ def evaluate_policies(
     qs: Sequence[torch.Tensor],
     policies: Policies,
     tree: list[PrefixLevel] | None = None,
+    check: bool = True,
 ) -> PolicyEvaluation:
     """Risk and ambiguity of every policy from the current posterior ``qs`` (``F`` tensors ``(B, S_f)``).
 
@@ -100,7 +109,14 @@ def evaluate_policies(
 
     Args:
         tree: :func:`policy_tree` of ``model`` and ``policies``, if already computed.
+        check: validate ``qs`` (:func:`check_posteriors`); the check is data-dependent, so a compiled caller
+            that made ``qs`` itself passes ``False``.
+
+    Raises:
+        ValueError: ``qs`` is not ``F`` tensors ``(B, S_f)`` of distributions (see :func:`check_posteriors`).
     """
+    if check:
+        check_posteriors(model, qs)
     tree = policy_tree(model, policies) if tree is None else tree
     s = [q.unsqueeze(0) for q in qs]  # (1, B, S_f): the root
     negentropy = costs = next_states = None
@@ -117,6 +133,38 @@ def evaluate_policies(
     ambiguity = costs[..., 0].index_select(0, last).T
     first = tree[0].index
     return PolicyEvaluation(risk, ambiguity, [x.index_select(0, first).transpose(0, 1) for x in next_states])
+
+
+def check_posteriors(model: DiscreteModel, qs: Sequence[torch.Tensor]) -> None:
+    """Raise ``ValueError`` unless ``qs`` holds one floating tensor ``(B, S_f)`` per state factor of ``model``, with
+    one batch size ``B`` that fits the model's (1 or ``B``), and each row a distribution (finite, >= 0, summing to 1
+    within the model's ``atol``). The message names the factor, the expected shape and what was found."""
+    if isinstance(qs, torch.Tensor) or not isinstance(qs, Sequence):
+        raise ValueError(
+            f"qs: expected a list of {model.num_factors} tensors (B, S_f), one per state factor, got {type(qs).__name__}"
+        )
+    if len(qs) != model.num_factors:
+        raise ValueError(f"qs: expected {model.num_factors} tensors, one per state factor, got {len(qs)}")
+    for f, (q, states) in enumerate(zip(qs, model.num_states, strict=True)):
+        if not isinstance(q, torch.Tensor):
+            raise ValueError(f"qs[{f}]: expected a torch tensor (B, {states}), got {type(q).__name__}")
+        if q.dim() != 2 or q.shape[1] != states:
+            hint = f"; add the batch axis, e.g. qs[{f}][None]" if q.dim() == 1 and q.shape[0] == states else ""
+            raise ValueError(f"qs[{f}] (factor {f}): expected shape (B, {states}), got {tuple(q.shape)}{hint}")
+        if not q.is_floating_point() or not torch.isfinite(q).all() or (q < 0).any():
+            raise ValueError(f"qs[{f}] (factor {f}): expected finite, non-negative probabilities of a floating dtype")
+        sums = q.sum(1)
+        bad = ((sums - 1).abs() > model.atol).nonzero().flatten().tolist()
+        if bad:
+            shown = ", ".join(f"row {b}: {sums[b].item():.6g}" for b in bad[:3]) + (
+                f" (and {len(bad) - 3} more)" if len(bad) > 3 else ""
+            )
+            raise ValueError(f"qs[{f}] (factor {f}): each row must sum to 1 within {model.atol:g}; {shown}")
+    sizes = {int(q.shape[0]) for q in qs}
+    model_sizes = {int(t.shape[0]) for t in (*model.A, *model.B, *model.C, *model.D)} - {1}
+    if len(sizes) > 1 or (model_sizes and sizes != model_sizes):
+        want = f"{model_sizes.pop()} (the model's)" if model_sizes else "one common size"
+        raise ValueError(f"qs: batch sizes must be {want}, got {[int(q.shape[0]) for q in qs]}")
 
 
 def policy_posterior(G: torch.Tensor, habits: torch.Tensor, gamma: float | torch.Tensor = 1.0) -> torch.Tensor:

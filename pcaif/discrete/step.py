@@ -55,7 +55,7 @@ def infer_and_plan(
     ll = log_likelihood(model, evidence, prior[0].shape[0], check=False)
     qs = posterior(ll, prior, iterations)
     complexity, inaccuracy = free_energy_from_log_likelihood(qs, prior, ll)
-    evaluation = evaluate_policies(model, qs, policies, tree)
+    evaluation = evaluate_policies(model, qs, policies, tree, check=False)  # qs are the posterior just computed
     q_pi = policy_posterior(evaluation.G, policies.habits, gamma)
     marginals = action_marginals(q_pi, policies, onehots)
     next_state = marginal_next_state(q_pi, evaluation.next_states)
