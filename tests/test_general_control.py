@@ -3,8 +3,9 @@ MuJoCo Reacher (``reacher``) beside two peers on the same episodes, a classical 
 nothing.
 
 The default tier smoke-runs both on a few bodies/episodes; the slow tier checks the issue's goals where they
-are met (random bodies, learned lengths) and a floor where they are not yet (the reacher's return: see the
-README's "Not done yet"). Seeds 100 and up were never used to tune the recipe.
+are met (random bodies, learned lengths), and for the reacher's return, whose goal (>= -3.45 and >= the
+baseline) is not met yet (README, "Not done yet"), the environment's own "solved" bar. Seeds 100 and up were
+never used to tune the recipe.
 """
 
 from __future__ import annotations
@@ -55,8 +56,12 @@ def test_reacher_smoke_runs_beside_its_baseline():
     assert m["mean_return"] > _zero_action_return(range(100, 103)), m
 
 
+SOLVED = -3.75  #: Reacher-v5's reward_threshold in gymnasium's registry: the bar for "solved"
+TARGET_RADIUS = 0.009  #: the target sphere's radius in reacher.xml (m)
+
+
 @pytest.mark.slow
-def test_reacher_beats_doing_nothing_and_learns_its_lengths():
+def test_reacher_is_solved_with_learned_lengths_and_ends_on_the_target():
     pytest.importorskip("gymnasium")
     pytest.importorskip("mujoco")
     from tests.common import run_task
@@ -64,5 +69,6 @@ def test_reacher_beats_doing_nothing_and_learns_its_lengths():
     job, data = run_task("reacher", batch_size=20, seed=100, learn_kinematics=True)
     m = job.metrics(data)
     assert m["length_error_rel_max"] <= 0.02, m  # the issue's goal for the learned lengths
-    # a floor, not the issue's goal (>= -3.45 and >= the baseline, not met yet): far better than doing nothing
-    assert m["mean_return"] > 0.5 * _zero_action_return(range(100, 120)), m
+    assert m["mean_return"] >= SOLVED, m
+    # the fingertip ends inside the target: the arm does not stall short of its posture (a first-order intention did)
+    assert m["mean_final_distance"] < TARGET_RADIUS, m

@@ -130,3 +130,28 @@ def test_posture_attractor_caps_speed_and_braking_in_closed_form():
     braking = torch.tensor([math.sqrt(2 * 0.02 * 2.0), -0.1, 0.002], dtype=torch.float64)  # √(2 α |Δ|) where it binds
     expected = torch.where(scaled.abs() > braking.abs(), braking, scaled)
     assert_close(f[0, 0], expected, EXACT)
+
+
+def test_track_velocity_accelerates_a_joint_held_short_of_the_posture():
+    """``θ'' = λ (f(θ, θ*) − θ')``; the first-order field alone predicts ``∂f/∂θ · θ' = −k θ'``: deceleration."""
+    from pcaif import Precision, Unit
+    from pcaif.hierarchy import PostureAttractor, TrackVelocity
+
+    k, lam = 0.5, 1.2
+    field = PostureAttractor(gain=k)
+    posture = torch.tensor([[[[1.0, -0.4]]]], dtype=torch.float64)  # θ* (B, Kv, E, L)
+    path = torch.tensor([[[[0.2, 0.1]], [[0.3, 0.0]], [[0.0, 0.0]]]], dtype=torch.float64)  # θ, θ' (believed moving), θ''
+    accel = TrackVelocity(field, lam)(path[:, :2], posture)
+    assert_close(accel, lam * (k * (posture[:, 0] - path[:, 0]) - path[:, 1]), EXACT)
+    assert float(accel[0, 0, 0]) > 0  # at rest short of θ*: accelerated toward it
+
+    def unit(dynamics):
+        return Unit("u", (1, 2), orders=3, dynamics=dynamics, dynamics_precision=Precision(1.0), cause_shape=(1, 2))
+
+    first = unit(field).energy_terms(path, posture, {}, {})["dynamics"]
+    second = unit(TrackVelocity(field, lam)).energy_terms(path, posture, {}, {})["dynamics"]
+    e_first = torch.cat([path[:, 1] - k * (posture[:, 0] - path[:, 0]), path[:, 2] + k * path[:, 1]], dim=1)  # θ', θ''
+    assert_close(first, 0.5 * (e_first**2).sum((1, 2)), EXACT)
+    assert_close(second, 0.5 * ((path[:, 2] - accel) ** 2).sum((1, 2)), EXACT)
+    with pytest.raises(ValueError, match="rate must be finite and > 0"):
+        TrackVelocity(field, 0.0)

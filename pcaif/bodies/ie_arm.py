@@ -41,6 +41,7 @@ from ..hierarchy import (
     PostureReach,
     Repulsion,
     SumDynamics,
+    TrackVelocity,
     bent_posture,
     ie_units,
     sampled_posture,
@@ -184,7 +185,11 @@ class PostureSettings(Settings):
         gain, max_speed: the attractor ``k (θ* − θ)``, no joint faster than ``max_speed`` rad per unit time
             (0: no cap). Torque-driven joints are also capped at the speed they can brake from with
             ``braking`` times their actuator's largest deceleration ``g · limit / I``.
-        pi_dynamics: ``Πₓ`` of the angles' velocity prior (the attractor).
+        pi_dynamics: ``Πₓ`` of the angles' velocity prior (the attractor); for torque joints, of their acceleration prior.
+        damping_ratio: ``ζ`` of torque-driven joints. A torque sets an acceleration, so their intention is
+            second order (:class:`~pcaif.hierarchy.TrackVelocity`): ``θ'' = λ (f − θ')`` with ``f`` the attractor
+            above and ``λ = 4 ζ² · gain``, a spring of ``ω_n = 2ζ · gain`` with damping ratio ``ζ`` (for the
+            linear pull).
         pi_limits: precision of the wall that keeps ``θ*`` inside the joint limits.
         samples: random postures among which ``θ*`` starts at the best for the initial targets (0: bent).
     """
@@ -198,9 +203,10 @@ class PostureSettings(Settings):
     pi_limits: float = 10.0
     samples: int = 256
     braking: float = 0.2
+    damping_ratio: float = 0.75
 
     def check(self) -> None:
-        self.require_positive("pi", "rate", "gain", "pi_dynamics", "braking")
+        self.require_positive("pi", "rate", "gain", "pi_dynamics", "braking", "damping_ratio")
         self.require_nonnegative("pi_limits", "samples", "max_speed")
 
 
@@ -484,9 +490,19 @@ def _posture_intention(arm: IEArmSettings, ie: PlanarIE, body: BodySpec, target_
         "init_cause": start.unsqueeze(-2),  # (1, L) or (B, 1, L)
         "cause_rate": cfg.rate,
         "constraints": constraints,
-        "dynamics": PostureAttractor(cfg.gain, cfg.max_speed or None, _braking(arm, len(body))),
+        "dynamics": _posture_dynamics(arm, len(body)),
         "dynamics_precision": Precision(cfg.pi_dynamics, name="intrinsic/posture"),
     }
+
+
+def _posture_dynamics(arm: IEArmSettings, links: int) -> nn.Module:
+    """The angles' intention: :class:`PostureAttractor` for velocity joints, its velocity tracked at
+    ``λ = 4 ζ² k`` (:class:`TrackVelocity`, an acceleration prior) for torque joints."""
+    cfg = arm.posture
+    field = PostureAttractor(cfg.gain, cfg.max_speed or None, _braking(arm, links))
+    if arm.actuator.kind != "torque":
+        return field
+    return TrackVelocity(field, 4 * cfg.damping_ratio**2 * cfg.gain)
 
 
 def _braking(arm: IEArmSettings, links: int) -> torch.Tensor | None:

@@ -55,32 +55,44 @@ def input_label(unit: str, key: str) -> str:
 StateFn = Callable[[torch.Tensor, torch.Tensor | None], torch.Tensor]
 
 
-def generalized_prediction(fn: StateFn, mu_x: torch.Tensor, mu_v: torch.Tensor | None, orders: int, linear: bool = False):
+def generalized_prediction(
+    fn: StateFn, mu_x: torch.Tensor, mu_v: torch.Tensor | None, orders: int, linear: bool = False, window: int | None = None
+):
     r"""Predictions of ``fn`` for the first ``orders`` temporal orders, under local linearity.
 
     Order 0 is ``fn(x, ṽ)``; order ``k ≥ 1`` is the directional derivative
     ``∂ₓfn · x⁽ᵏ⁾ + ∂ᵥfn · Dᵏṽ`` (computed with ``torch.func.jvp``, so ``fn`` may be any
     differentiable callable).
 
+    With ``window = n``, ``fn`` reads the first ``n`` orders of the path, ``x = μ̃ₓ[:, :n]``, and order ``k``
+    is its derivative along ``μ̃ₓ[:, k:k+n]``: the predictions of an ``n``-th order equation
+    ``x⁽ⁿ⁾ = f(x, …, x⁽ⁿ⁻¹⁾, ṽ)`` (a second-order one reads the angle and the velocity, and predicts the
+    acceleration).
+
     Args:
-        fn: ``fn(x (B, *S), v (B, Kv, *C) | None) -> (B, *O)``.
-        mu_x: state path ``(B, K, *S)`` with ``K ≥ orders``.
+        fn: ``fn(x (B, *S), v (B, Kv, *C) | None) -> (B, *O)``, or ``x (B, n, *S)`` with a ``window``.
+        mu_x: state path ``(B, K, *S)`` with ``K ≥ orders`` (``K ≥ orders + n − 1`` with a window).
         mu_v: cause path ``(B, Kv, *C)`` or ``None``.
         orders: number of orders to predict.
         linear: ``fn`` is linear (no offset), so order ``k`` is ``fn(x⁽ᵏ⁾, Dᵏṽ)`` and needs no jvp.
+        window: ``n``, the orders ``fn`` reads; ``None`` is the 0th order alone, unstacked.
 
     Returns:
         ``(B, orders, *O)``.
     """
-    x0 = mu_x[:, 0]
+
+    def path(k):
+        return mu_x[:, k] if window is None else mu_x[:, k : k + window]
+
+    x0 = path(0)
     out = [fn(x0, mu_v)]
     for k in range(1, orders):
         if linear:
-            tangent = fn(mu_x[:, k], None if mu_v is None else shift_by(mu_v, k))
+            tangent = fn(path(k), None if mu_v is None else shift_by(mu_v, k))
         elif mu_v is None:
-            _, tangent = jvp(lambda x: fn(x, None), (x0,), (mu_x[:, k],))
+            _, tangent = jvp(lambda x: fn(x, None), (x0,), (path(k),))
         else:
-            _, tangent = jvp(fn, (x0, mu_v), (mu_x[:, k], shift_by(mu_v, k)))
+            _, tangent = jvp(fn, (x0, mu_v), (path(k), shift_by(mu_v, k)))
         out.append(tangent)
     return torch.stack(out, dim=1)
 
@@ -172,7 +184,9 @@ class Unit(ResizableBuffers):
 
     * ``prior_x``: ``ε_η,x = μₓ − ηₓ``; ``prior_v``: ``ε_η,v = μᵥ − ηᵥ``;
     * ``lik_<modality>``: ``ε_o = o − g(μₓ, μ̃ᵥ)`` for every order the observation carries;
-    * ``dynamics``: ``εₓ⁽ᵏ⁾ = μₓ⁽ᵏ⁺¹⁾ − f⁽ᵏ⁾(μₓ, μ̃ᵥ)`` for ``k < K − 1`` (``eq:eps_x``);
+    * ``dynamics``: ``εₓ⁽ᵏ⁾ = μₓ⁽ᵏ⁺¹⁾ − f⁽ᵏ⁾(μₓ, μ̃ᵥ)`` for ``k < K − 1`` (``eq:eps_x``); for dynamics of order
+      ``n`` (``dynamics.order = n``, e.g. 2: an acceleration from the angle and the velocity),
+      ``εₓ⁽ᵏ⁾ = μₓ⁽ᵏ⁺ⁿ⁾ − f⁽ᵏ⁾(μₓ, …, μₓ⁽ⁿ⁻¹⁾, μ̃ᵥ)`` for ``k < K − n``: the lower orders are the state itself;
     * ``con_<name>``: ``ε_c = c(beliefs)`` for every :class:`Constraint`.
 
     The :class:`~pcaif.Agent` differentiates the sum of all terms to update the beliefs
@@ -183,7 +197,9 @@ class Unit(ResizableBuffers):
         state_shape: shape ``S`` of one order of the hidden states (e.g. ``(entities, joints)``).
         orders: number ``K ≥ 1`` of temporal orders of the states.
         init_state: initial 0th order, broadcastable to ``S`` (higher orders start at 0). Default zeros.
-        dynamics: ``f(x, v) -> (B, *S)``; ``None`` leaves the higher orders free.
+        dynamics: ``f(x, v) -> (B, *S)``; ``None`` leaves the higher orders free. A callable with an attribute
+            ``order = n > 1`` is an ``n``-th order equation: it takes ``x (B, n, *S)``, the first ``n`` orders, and
+            returns the ``n``-th (:func:`generalized_prediction` with ``window = n``).
         dynamics_precision: ``Πₓ`` (required with ``dynamics``).
         likelihoods: ``{modality: Likelihood}``.
         prior_x, prior_v: optional :class:`Prior` over states and causes.
@@ -222,8 +238,14 @@ class Unit(ResizableBuffers):
         super().__init__()
         if orders < 1 or cause_orders < 1:
             raise ValueError(f"unit '{name}': orders and cause_orders must be >= 1, got {orders}, {cause_orders}")
-        if dynamics is not None and (orders < 2 or dynamics_precision is None):
-            raise ValueError(f"unit '{name}': dynamics need orders >= 2 and a dynamics_precision")
+        dynamics_order = getattr(dynamics, "order", 1)
+        if not isinstance(dynamics_order, int) or dynamics_order < 1:
+            raise ValueError(f"unit '{name}': dynamics.order must be an integer >= 1, got {dynamics_order!r}")
+        if dynamics is not None and (orders < dynamics_order + 1 or dynamics_precision is None):
+            raise ValueError(
+                f"unit '{name}': dynamics of order {dynamics_order} need orders >= {dynamics_order + 1} and a "
+                f"dynamics_precision, got orders {orders}"
+            )
         if cause_rate <= 0:
             raise ValueError(f"unit '{name}': cause_rate must be > 0, got {cause_rate}")
         if prior_v is not None and cause_shape is None:
@@ -235,6 +257,7 @@ class Unit(ResizableBuffers):
         self.cause_orders = cause_orders
         self.cause_rate = cause_rate
         self.dynamics = dynamics
+        self.dynamics_order = dynamics_order
         self.dynamics_precision = dynamics_precision
         self.likelihoods = nn.ModuleDict(dict(likelihoods or {}))
         self.prior_x = prior_x
@@ -322,8 +345,9 @@ class Unit(ResizableBuffers):
         for modality, lik in self.likelihoods.items():
             terms[f"lik_{modality}"] = lik.precision.energy(self.observation_error(modality, mu_x, mu_v, inputs))
         if self.dynamics is not None:
-            f = generalized_prediction(self.dynamics, mu_x, mu_v, self.orders - 1)  # (B, K-1, *S)
-            terms["dynamics"] = self.dynamics_precision.energy(mu_x[:, 1:] - f)
+            n = self.dynamics_order
+            f = generalized_prediction(self.dynamics, mu_x, mu_v, self.orders - n, window=None if n == 1 else n)
+            terms["dynamics"] = self.dynamics_precision.energy(mu_x[:, n:] - f)  # (B, K-n, *S) errors
         for name, con in self.constraints.items():
             terms[f"con_{name}"] = con.precision.energy(con.error(beliefs))
         return terms

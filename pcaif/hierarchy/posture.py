@@ -29,7 +29,15 @@ from .ie import PlanarIE
 
 MOTION_COST = 0.01  #: per rad² of mean joint motion, against a reach error (in reach units) squared: 1 rad ≈ 0.1 R
 
-__all__ = ["PostureAttractor", "PostureLimits", "PostureReach", "bent_posture", "link_reach", "sampled_posture"]
+__all__ = [
+    "PostureAttractor",
+    "PostureLimits",
+    "PostureReach",
+    "TrackVelocity",
+    "bent_posture",
+    "link_reach",
+    "sampled_posture",
+]
 
 
 def link_reach(ie: PlanarIE, link: int) -> float:
@@ -189,3 +197,31 @@ class PostureAttractor(nn.Module):
             stoppable = (2 * self.max_accel.to(delta) * delta.abs()).clamp_min(1e-12).sqrt()
             pull = torch.where(pull.abs() > stoppable, stoppable * torch.sign(pull), pull)
         return pull
+
+
+class TrackVelocity(nn.Module):
+    r"""Second-order dynamics from a first-order field: ``θ'' = λ (f(θ, ṽ) − θ')``, the velocity relaxing to ``f``.
+
+    A torque sets an acceleration, so an intention for torque-driven joints is a prior on the acceleration.
+    A first-order field ``θ' = f(θ)`` predicts the acceleration only along the believed motion
+    (``∂f/∂θ · θ'``): an arm held at rest short of ``θ*``, its belief moving, is told to *decelerate*, and the
+    reflex (which follows the believed acceleration) stops it there. Here the acceleration is asked of the
+    velocity's *error* against the field instead, so a joint at rest short of ``θ*`` is accelerated toward it;
+    with :class:`PostureAttractor` as ``f`` this is a joint-space PD with the attractor's speed and braking caps.
+    With a linear ``f = k Δ``, ``θ'' = λk Δ − λ θ'``: a spring of ``ω² = λk`` and damping ratio ``½√(λ/k)``.
+
+    Args:
+        field: ``f(θ (B, *S), ṽ) -> (B, *S)``.
+        rate: ``λ`` (per unit time).
+    """
+
+    order = 2  #: it reads the angle and the velocity (:class:`~pcaif.Unit`'s ``dynamics.order``)
+
+    def __init__(self, field: nn.Module, rate: float):
+        super().__init__()
+        if not rate > 0 or not math.isfinite(rate):
+            raise ValueError(f"track velocity: rate must be finite and > 0, got {rate}")
+        self.field, self.rate = field, rate
+
+    def forward(self, x: torch.Tensor, v: torch.Tensor | None) -> torch.Tensor:
+        return self.rate * (self.field(x[:, 0], v) - x[:, 1])
