@@ -31,6 +31,7 @@ import json
 import logging
 import math
 import shlex
+import shutil
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -252,15 +253,18 @@ def tune(
     fixed = dict(_flatten(nest(overrides or {})))
     sweep = _Sweep(task, list(space), fixed, metric, root, storage or f"sqlite:///{root.resolve()}/study.db")
     sweep.check()
-    root.mkdir(parents=True, exist_ok=True)
     with _quiet(optuna):
-        study = _study(optuna, sweep, study_name or task, direction, seed)
+        study = _open_study(optuna, sweep, study_name or task, direction, seed)
         with _HParams(root / "tb", space) as board:
-            for _ in range(trials):
-                _trial(optuna, study, sweep, board)
-                summary = _write_summary(study, sweep)
+            try:
+                for _ in range(trials):
+                    _trial(optuna, study, sweep, board)
+                    _write_summary(study, sweep)
+            except KeyboardInterrupt:  # the summaries still show the trials done, and the interrupted one as failed
+                _write_summary(study, sweep)
+                raise
         summary = _write_summary(study, sweep)
-    if summary["best"] is None:
+    if summary["best"] is None and trials:
         log.warning("tune %s: no trial finished (%s); the errors are in %s", task, summary["first_error"], root / "trials.csv")
     return summary
 
@@ -274,6 +278,20 @@ def _quiet(optuna):
         yield
     finally:
         optuna.logging.set_verbosity(verbosity)
+
+
+def _open_study(optuna, sweep: _Sweep, name: str, direction: str, seed: int):
+    """The tune folder and the study in it (or in ``--storage``); a folder made here goes again if the study fails to open."""
+    if sweep.root.exists() and not sweep.root.is_dir():
+        raise ConfigError(f"--out {sweep.root}: exists and is not a folder")
+    made = not sweep.root.exists()
+    sweep.root.mkdir(parents=True, exist_ok=True)
+    try:
+        return _study(optuna, sweep, name, direction, seed)
+    except BaseException:
+        if made:
+            shutil.rmtree(sweep.root, ignore_errors=True)
+        raise
 
 
 def _study(optuna, sweep: _Sweep, name: str, direction: str, seed: int):
@@ -313,7 +331,8 @@ def _trial(optuna, study, sweep: _Sweep, board: _HParams) -> None:
     trial.set_user_attr("folder", str(folder.resolve()))
     try:
         value, error = _evaluate(sweep, trial.params, folder)
-    except BaseException:  # Ctrl-C or a metric the runs do not report: the trial is not left running
+    except BaseException as err:  # Ctrl-C or a metric the runs do not report: the trial is not left running
+        trial.set_user_attr("error", f"{type(err).__name__}: {err}")
         study.tell(trial, state=optuna.trial.TrialState.FAIL)
         raise
     if error is not None:

@@ -123,7 +123,7 @@ def test_a_stored_study_refuses_another_metric(sweep, tmp_path, capsys):
     args[args.index("final_error_deg")] = "free_energy_final"
     assert main(args) == 2
     assert "was made with metric 'final_error_deg', not 'free_energy_final'" in capsys.readouterr().err
-    assert len(_study(sweep).trials) == 3
+    assert len(_study(sweep).trials) == 3 and not (tmp_path / "t").exists()
 
 
 def test_a_diverging_trial_is_recorded_as_failed(tmp_path, caplog):
@@ -168,6 +168,23 @@ def test_a_bad_param_is_one_line_naming_it(tmp_path, capsys, param, message):
     err = capsys.readouterr().err
     assert err.startswith(f"pcaif: error: {message}") and err.count("\n") == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--storage", "nodb://host/x"], "--storage nodb://host/x: NoSuchModuleError: Can't load plugin: sqlalchemy.dialects:nodb"),
+        (["--trials", "-1"], "--trials must be >= 0, got -1"),
+        (["--out", "{file}"], "--out {file}: exists and is not a folder"),
+    ],
+)
+def test_a_bad_sweep_option_is_one_line_and_leaves_no_folder(tmp_path, capsys, extra, message):
+    file = tmp_path / "a-file"
+    file.write_text("")
+    args = [a.format(file=file) for a in _tune_args(tmp_path / "t", *extra)]
+    assert main(args) == 2
+    assert capsys.readouterr().err == f"pcaif: error: {message.format(file=file)}\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"] and file.read_text() == ""
 
 
 def test_nothing_to_search_and_missing_optuna_are_one_line(tmp_path, capsys, monkeypatch):
