@@ -3,7 +3,7 @@
     python benchmarks/check_metrics.py --write      # record the reference figures
     python benchmarks/check_metrics.py              # compare against them (exit 1 on a difference)
 
-Timing fields (``wall_s``, ``ms_per_step``) and file lists are left out. Runs are single-threaded so that
+Timing fields (``wall_s``, ``ms_per_step``), file lists and ``status`` are left out. Runs are single-threaded so that
 reductions sum in the same order every time. Values are compared as printed (float32 runs) or to
 ``FLOAT64_TOL`` (``--set dtype=float64`` runs, with ``--float64``).
 """
@@ -22,7 +22,7 @@ from pathlib import Path
 
 RESULTS = Path(__file__).parent / "results" / "task_metrics.json"
 SEEDS = (0, 1, 2)
-IGNORED = {"wall_s", "ms_per_step", "files"}
+IGNORED = {"wall_s", "ms_per_step", "files", "status"}  # status: "completed" (a run that fails raises)
 FLOAT64_TOL = 1e-9  #: relative difference allowed between float64 runs (the issue's "equal to 1e-9")
 
 

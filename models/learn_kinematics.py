@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pcaif import Task
-from train.learn_kinematics import LearnKinematicsConfig, train
+from train.learn_kinematics import LearnKinematicsConfig, prepare, train
 
 
 class LearnKinematicsTask(Task):
@@ -12,5 +12,15 @@ class LearnKinematicsTask(Task):
     config_cls = LearnKinematicsConfig
     trains = True
 
+    training = None  #: the data, checkpoint and model read by :meth:`prepare`
+
+    def prepare(self):
+        self.training = prepare(self.cfg)
+
+    def progress(self):
+        return {} if self.training is None else self.training.progress()
+
     def train(self, out_dir, progress=None):
-        return train(self.cfg, out_dir, progress=progress is not False)
+        if self.training is None:
+            self.prepare()
+        return train(self.cfg, out_dir, progress=progress is not False, training=self.training)

@@ -85,6 +85,7 @@ class RandomBodiesTask(Task):
     summary = "the default IE-arm recipe on 100 random planar chains (2–8 links); --set torque=true"
     config_cls = RandomBodiesConfig
     loops = True  # one agent per body
+    _rows: list[dict] | tuple = ()  #: one row a body done, filled by :meth:`run`
 
     def run(self, out_dir: Path, progress: bool | None = None) -> tuple[dict, list[Path]]:
         from tqdm.auto import tqdm
@@ -92,12 +93,17 @@ class RandomBodiesTask(Task):
         cfg, gen = self.cfg, torch.Generator().manual_seed(self.cfg.seed)
         bodies = [random_body(cfg, gen) for _ in range(cfg.bodies)]
         show = progress if progress is not None else True
-        rows = []
+        rows = self._rows = []
         for i, arm in enumerate(tqdm(bodies, desc="bodies", disable=not show, leave=False)):
             dist = reach_body(arm, cfg, cfg.seed * 1000 + i)
             within = (dist < cfg.tolerance).nonzero()
             rows.append({"links": len(arm.body.lengths), "final": float(dist[-1]), "first": int(within[0]) if len(within) else -1})
         return self.summarise(rows, out_dir), [Path(out_dir) / "bodies.json"]
+
+    def progress(self) -> dict:
+        """The bodies done so far and their steps (for a run that stops early)."""
+        done = len(self._rows)
+        return {"bodies": done, "steps": done * self.cfg.steps}
 
     def summarise(self, rows: list[dict], out_dir: Path) -> dict:
         ok = [r for r in rows if r["final"] < self.cfg.tolerance]

@@ -101,7 +101,10 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"--set expects key=value, got {pair!r}")
-        out[key.strip()] = yaml.safe_load(value)
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            raise ConfigError(f"--set {pair}: the value is not valid YAML: {_yaml_problem(err)}") from None
     return nest(out)
 
 
@@ -129,22 +132,27 @@ def _settings_type(cls: type, name: str) -> type | None:
     return hint if isinstance(hint, type) and issubclass(hint, Settings) else None
 
 
-def build_config(cls: type[C], *layers: Mapping[str, Any], source: str = "config") -> C:
+def build_config(cls: type[C], *layers: Mapping[str, Any], source: str = "config", sources: Sequence[str] | None = None) -> C:
     """Dataclass defaults, then each (nested or dotted) mapping of ``layers`` in turn, validated.
+
+    Args:
+        source: what the errors name (a task, a file); sources: one such name a layer (e.g. the file it came
+            from) for the errors of that layer's keys and values; ``source`` names those of the merged config.
 
     Raises:
         ConfigError: an unknown key (the valid ones at its level are listed), a value of the wrong type,
             or a value the settings' own checks refuse; the message names the dotted key.
     """
     merged = OmegaConf.structured(cls)
-    for layer in layers:
+    for i, layer in enumerate(layers):
+        where = source if sources is None else sources[i]
         layer = nest(layer)
-        _check_keys(cls, layer, "", source)
+        _check_keys(cls, layer, "", where)
         try:
             merged = OmegaConf.merge(merged, layer)
         except OmegaConfBaseException as err:
             key = getattr(err, "full_key", "") or "?"
-            raise ConfigError(f"{source}: {key}: {str(err).splitlines()[0]}") from None
+            raise ConfigError(f"{where}: {key}: {str(err).splitlines()[0]}") from None
     cfg = OmegaConf.to_object(merged)
     try:
         cfg.validate()
@@ -168,11 +176,22 @@ def load_yaml(path: Path | Any) -> dict[str, Any]:
         raise ConfigError(f"{path}: no such config file")
     try:
         data = yaml.safe_load(path.read_text()) or {}
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (a config is YAML)") from None
     except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML: {str(err).splitlines()[0]}") from None
+        mark = getattr(err, "problem_mark", None)
+        where = "" if mark is None else f", line {mark.line + 1}, column {mark.column + 1}"
+        raise ConfigError(f"{path}{where}: not valid YAML: {_yaml_problem(err)}") from None
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of keys to values")
+        raise ConfigError(f"{path}: expected a mapping of keys to values, got {type(data).__name__}")
     return data
+
+
+def _yaml_problem(err: yaml.YAMLError) -> str:
+    """What a YAML error says went wrong, in one line (``expected ',' or ']', but got ...``)."""
+    problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+    context = getattr(err, "context", None)
+    return f"{problem} ({context})" if context else problem
 
 
 def config_layers(path: Path | Any, presets_dir: Path | Any | None) -> list[dict[str, Any]]:

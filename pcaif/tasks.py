@@ -22,11 +22,18 @@ from .config import TaskConfig
 from .core.agent import Agent, StepOutput
 from .plants.base import Observation, Plant
 
-__all__ = ["DEFAULT_TASK", "ENTRY_POINT_GROUP", "Task", "get_task", "list_tasks", "register_task"]
+__all__ = ["DEFAULT_TASK", "ENTRY_POINT_GROUP", "Task", "UnknownTaskError", "get_task", "list_tasks", "register_task"]
 
 DEFAULT_TASK = "affordances"  #: the task of ``pcaif run`` without a name
 ENTRY_POINT_GROUP = "pcaif.tasks"
 _REGISTERED: dict[str, type[Task]] = {}
+
+
+class UnknownTaskError(KeyError):
+    """No task is registered under a name. Its ``str`` is the message itself (a ``KeyError``'s is its repr)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
 
 
 class Task:
@@ -35,6 +42,9 @@ class Task:
     Subclasses set :attr:`name`, :attr:`summary`, :attr:`config_cls` and implement :meth:`build` and
     :meth:`metrics`; :meth:`step_metrics`, :meth:`plot` and :meth:`scene` are optional. The task's
     YAML is ``configs/<name>.yaml`` inside the package that holds the task's module (:meth:`config_file`).
+
+    The runner calls :meth:`prepare` (and, for a rollout, :meth:`build`) before it creates the run folder,
+    so a task that reads files (data, checkpoints) reads them there: bad input then leaves nothing behind.
     """
 
     name: str = ""
@@ -68,6 +78,15 @@ class Task:
         folder = cls.config_dir()
         path = None if folder is None else folder / f"{cls.name}.yaml"
         return path if path is not None and path.is_file() else None
+
+    def prepare(self) -> None:
+        """Read and check the task's inputs (data files, checkpoints) before anything is written; raise
+        :class:`~pcaif.DataError` or :class:`~pcaif.ConfigError` on bad ones. Default: nothing to read."""
+
+    def progress(self) -> dict[str, Any]:
+        """What a :meth:`train` or :meth:`run` has done so far (e.g. ``{"steps": 120, "epochs": 3}``), for the
+        ``metrics.json`` of a run that stopped early (diverged, interrupted). Rollouts are counted by the runner."""
+        return {}
 
     def build(self) -> tuple[Agent, Plant]:
         raise NotImplementedError
@@ -116,14 +135,14 @@ def get_task(name: str) -> type[Task]:
     """The task class registered as ``name``.
 
     Raises:
-        KeyError: no such task (the message lists the tasks).
+        UnknownTaskError: (a ``KeyError``) no such task; the message lists the tasks.
     """
     if name in _REGISTERED:
         return _REGISTERED[name]
     points = _entry_points()
     if name not in points:
         names = sorted({*points, *_REGISTERED})
-        raise KeyError(f"unknown task '{name}'; tasks: {', '.join(names)}")
+        raise UnknownTaskError(f"unknown task '{name}'; tasks: {', '.join(names)}")
     cls = points[name].load()
     if not (isinstance(cls, type) and issubclass(cls, Task)) or cls.name != name:
         raise TypeError(f"entry point '{name}' ({points[name].value}) is not a Task named '{name}'")

@@ -75,7 +75,7 @@ def test_a_named_config_file_must_exist_and_parse(tmp_path):
         resolve_config("reach", path=tmp_path / "reach.yml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("steps: [1,\n")
-    with pytest.raises(ConfigError, match=r"bad.yaml: not valid YAML"):
+    with pytest.raises(ConfigError, match=r"bad.yaml, line 2, column 1: not valid YAML: expected the node content"):
         resolve_config("reach", path=bad)
     unknown = tmp_path / "preset.yaml"
     unknown.write_text("presets: [nope]\n")

@@ -34,12 +34,13 @@ import dataclasses
 import logging
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from pcaif import Agent, Likelihood, Precision
+from pcaif import Agent, DataError, Likelihood, Precision
 from pcaif.config import ConfigError, TaskConfig
 from pcaif.hierarchy import PlanarIE, ie_units
 from pcaif.kinematics import chain, tree_forward_kinematics
@@ -117,25 +118,88 @@ def generate_dataset(
 
 
 def load_dataset(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
-    """``.npz`` with ``angles (N, L)`` and ``positions (N, L, 2)``, or ``.csv`` (see the module docstring)."""
+    """``.npz`` with ``angles (N, L)`` and ``positions (N, L, 2)``, or ``.csv`` (see the module docstring).
+
+    Raises:
+        DataError: the file is missing, unreadable, empty or malformed; the message names the file and, for a
+            ``.csv``, the line and column.
+    """
     path = Path(path)
-    if path.suffix == ".npz":
+    if path.suffix not in (".npz", ".csv"):
+        raise DataError(f"{path}: expected a .npz or .csv file")
+    if not path.is_file():
+        raise DataError(f"{path}: no such file")
+    angles, positions = _load_npz(path) if path.suffix == ".npz" else _load_csv(path)
+    if angles.ndim != 2 or positions.shape != (*angles.shape, 2):
+        raise DataError(f"{path}: angles must be (N, L) and positions (N, L, 2), got {angles.shape} and {positions.shape}")
+    if angles.shape[0] == 0 or angles.shape[1] == 0:
+        raise DataError(f"{path}: no samples or no links (angles {angles.shape})")
+    if not np.isfinite(angles).all():
+        raise DataError(f"{path}: angles contain NaN or Inf (every joint angle must be observed)")
+    return torch.as_tensor(angles, dtype=torch.get_default_dtype()), torch.as_tensor(positions, dtype=torch.get_default_dtype())
+
+
+def _load_npz(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    try:
         with np.load(path) as data:
             missing = {"angles", "positions"} - set(data.files)
             if missing:
-                raise ValueError(f"{path}: missing arrays {sorted(missing)} (has {data.files})")
-            angles, positions = data["angles"], data["positions"]
-    elif path.suffix == ".csv":
-        with path.open() as f:
-            rows = list(csv.DictReader(f))
-        links = sum(1 for k in rows[0] if k.startswith("theta_"))
-        angles = np.array([[float(r[f"theta_{j}"]) for j in range(links)] for r in rows])
-        positions = np.array([[[float(r.get(f"{c}_{j}") or "nan") for c in "xy"] for j in range(links)] for r in rows])
-    else:
-        raise ValueError(f"{path}: expected a .npz or .csv file")
-    if angles.ndim != 2 or positions.shape != (*angles.shape, 2):
-        raise ValueError(f"{path}: angles must be (N, L) and positions (N, L, 2), got {angles.shape} and {positions.shape}")
-    return torch.as_tensor(angles, dtype=torch.get_default_dtype()), torch.as_tensor(positions, dtype=torch.get_default_dtype())
+                raise DataError(f"{path}: missing arrays {sorted(missing)} (has {data.files})")
+            return np.asarray(data["angles"], dtype=float), np.asarray(data["positions"], dtype=float)
+    except DataError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:  # truncated, not a zip, pickled objects
+        why = str(err).splitlines()[0].split(". ")[0] if str(err) else ""
+        raise DataError(
+            f"{path}: not a readable .npz file, truncated or not made by numpy.savez ({type(err).__name__}: {why})"
+        ) from None
+
+
+def _load_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Columns ``theta_0 … theta_{L-1}``, then ``x_j, y_j`` of the observed link ends (an empty cell: not observed)."""
+    try:
+        with path.open(newline="") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if header is None:
+                raise DataError(f"{path}: empty file (expected a header row theta_0, …, x_0, y_0, …)")
+            rows = [(reader.line_num, row) for row in reader if row]
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: not a text file") from None
+    except csv.Error as err:
+        raise DataError(f"{path}: not a readable .csv file ({err})") from None
+    links = sum(1 for name in header if name.startswith("theta_"))
+    if links == 0:
+        raise DataError(f"{path}, line 1: the header has no theta_0, theta_1, … columns (got {', '.join(header)})")
+    if not rows:
+        raise DataError(f"{path}: no data rows after the header")
+    column = {name: i for i, name in enumerate(header)}
+    missing = [f"theta_{j}" for j in range(links) if f"theta_{j}" not in column]
+    if missing:
+        raise DataError(f"{path}, line 1: the header lacks {', '.join(missing)} (angle columns are theta_0 … theta_{links - 1})")
+    angles = np.empty((len(rows), links))
+    positions = np.full((len(rows), links, 2), np.nan)
+    for i, (line, row) in enumerate(rows):
+        if len(row) != len(header):
+            raise DataError(f"{path}, line {line}: {len(row)} fields, the header has {len(header)} (a truncated or extra row?)")
+        for j in range(links):
+            angles[i, j] = _cell(path, line, f"theta_{j}", row[column[f"theta_{j}"]], required=True)
+            for c, axis in enumerate("xy"):
+                if f"{axis}_{j}" in column:
+                    positions[i, j, c] = _cell(path, line, f"{axis}_{j}", row[column[f"{axis}_{j}"]], required=False)
+    return angles, positions
+
+
+def _cell(path: Path, line: int, name: str, text: str, required: bool) -> float:
+    """One number of a ``.csv``; an empty cell is NaN (not observed) unless ``required``."""
+    if not text.strip():
+        if required:
+            raise DataError(f"{path}, line {line}, column {name}: empty (every joint angle must be given)")
+        return float("nan")
+    try:
+        return float(text)
+    except ValueError:
+        raise DataError(f"{path}, line {line}, column {name}: {text!r} is not a number") from None
 
 
 def observed_links(positions: torch.Tensor) -> list[int]:
@@ -265,17 +329,43 @@ def log_epoch(writer, epoch: int, free_energy: float, record: dict, truth: torch
     return record
 
 
-def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True) -> dict:
-    """Run the training; writes ``tb/`` and ``checkpoint.pt`` under ``out_dir`` and returns the metrics."""
-    from torch.utils.tensorboard import SummaryWriter
-    from tqdm.auto import tqdm
+@dataclasses.dataclass
+class Training:
+    """A training run's inputs, read and checked, and its model (:func:`prepare`); :func:`train` advances
+    :attr:`epoch` and :attr:`steps` as it goes."""
 
+    angles: torch.Tensor  #: ``(N, L)``
+    positions: torch.Tensor  #: ``(N, K, 2)`` the observed link ends, in model units
+    observed: list[int]
+    scale: float  #: the reach: model units are task units divided by it
+    heldout: tuple[torch.Tensor, torch.Tensor] | None
+    truth: torch.Tensor | None
+    batch: int
+    agent: Agent
+    ie: PlanarIE
+    optimizer: torch.optim.Optimizer
+    generator: torch.Generator
+    start_epoch: int  #: the epochs done before (a resumed checkpoint's)
+    epoch: int = 0  #: epochs done so far, ``start_epoch`` included
+    steps: int = 0  #: optimiser steps taken by this run
+
+    def progress(self) -> dict:
+        return {"steps": self.steps, "epochs": self.epoch}
+
+
+def prepare(cfg: LearnKinematicsConfig) -> Training:
+    """Read the data (or generate them) and the checkpoint to ``resume``, and build the model: everything that
+    can fail on bad input, before :func:`train` writes anything.
+
+    Raises:
+        DataError: ``data`` or ``resume`` is missing, unreadable or does not fit (the message names the key and file).
+        ConfigError: ``init_lengths`` does not fit the data's links.
+    """
     generator = torch.Generator().manual_seed(cfg.seed)
-    angles, positions = load_dataset(cfg.data) if cfg.data else generate_dataset(cfg, generator)
+    angles, positions, observed, scale = _dataset(cfg, generator)
     n, links = angles.shape
     if cfg.init_lengths and len(cfg.init_lengths) != links:
-        raise ValueError(f"init_lengths has {len(cfg.init_lengths)} entries for the {links} links of the data")
-    observed, positions, scale = model_units(positions)  # model units: the observed link ends divided by the reach
+        raise ConfigError(f"init_lengths has {len(cfg.init_lengths)} entries for the {links} links of the data")
     angles, positions = angles.to(cfg.device), positions.to(cfg.device)
     heldout = None
     if not cfg.data:  # fresh noise-free samples of the generating body, from their own stream
@@ -286,28 +376,89 @@ def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True) -> d
     agent, ie = build_model(dataclasses.replace(cfg, init_lengths=init), links, batch, observed)
     agent.to(cfg.device)
     optimizer = build_optimizer(agent, ie, cfg)
-    start_epoch = 0
-    if cfg.resume:
-        state = torch.load(cfg.resume, weights_only=False)
-        if abs(state["scale"] - scale) > 1e-6 * scale:
-            raise ValueError(f"resume: the checkpoint was trained on data of reach {state['scale']}, these have {scale}")
-        agent.load_state_dict(state["agent"])
-        optimizer.load_state_dict(state["optimizer"])
-        generator.set_state(state["generator"])  # the minibatch order continues where it stopped
-        start_epoch = state["epoch"]
     truth = None if cfg.data else torch.tensor(cfg.true_lengths)
+    training = Training(angles, positions, observed, scale, heldout, truth, batch, agent, ie, optimizer, generator, 0)
+    if cfg.resume:
+        try:
+            _resume(training, Path(cfg.resume))
+        except DataError as err:
+            raise DataError(f"resume: {err}") from None
+    training.epoch = training.start_epoch
+    return training
+
+
+def _dataset(cfg: LearnKinematicsConfig, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, list[int], float]:
+    """The angles ``(N, L)``, the observed link ends in model units (divided by the reach), which links those are,
+    and the reach: loaded from ``cfg.data`` or generated."""
+    try:
+        angles, positions = load_dataset(cfg.data) if cfg.data else generate_dataset(cfg, generator)
+        observed, positions, scale = model_units(positions)
+    except DataError as err:
+        raise DataError(f"data: {err}") from None
+    except ValueError as err:  # which link ends are observed
+        raise DataError(f"data: {cfg.data}: {err}") from None
+    return angles, positions, observed, scale
+
+
+CHECKPOINT_KEYS = ("agent", "optimizer", "epoch", "scale", "generator")  #: what :func:`train` saves in ``checkpoint.pt``
+
+
+def _resume(training: Training, path: Path) -> None:
+    """Load ``checkpoint.pt`` into a fresh ``training``'s model, optimiser and generator (:func:`prepare` drops it
+    on an error).
+
+    Raises:
+        DataError: the file is missing or unreadable, is not a checkpoint of this job, was trained on data of
+            another reach, or does not fit the model.
+    """
+    if not path.is_file():
+        raise DataError(f"{path}: no such file")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # truncated, not a torch file, a pickle of other objects: all mean an unreadable file
+        why = str(err).splitlines()[0].split(". ")[0] if str(err) else ""
+        raise DataError(
+            f"{path}: not a readable checkpoint, truncated or not made by torch.save ({type(err).__name__}: {why})"
+        ) from None
+    missing = [key for key in CHECKPOINT_KEYS if not isinstance(state, dict) or key not in state]
+    if missing:
+        raise DataError(f"{path}: not a learn_kinematics checkpoint (no {', '.join(missing)})")
+    if abs(state["scale"] - training.scale) > 1e-6 * training.scale:
+        raise DataError(f"{path}: the checkpoint was trained on data of reach {state['scale']}, these have {training.scale}")
+    try:
+        training.agent.load_state_dict(state["agent"])
+        training.optimizer.load_state_dict(state["optimizer"])
+        training.generator.set_state(state["generator"])  # the minibatch order continues where it stopped
+    except (RuntimeError, ValueError, KeyError, TypeError) as err:
+        raise DataError(f"{path}: does not fit this model ({str(err).splitlines()[0]})") from None
+    training.start_epoch = int(state["epoch"])
+
+
+def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True, training: Training | None = None) -> dict:
+    """Run the training; writes ``tb/`` and ``checkpoint.pt`` under ``out_dir`` and returns the metrics.
+
+    Args:
+        training: what :func:`prepare` made of ``cfg`` (default: prepared here).
+    """
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm.auto import tqdm
+
+    t = prepare(cfg) if training is None else training
+    n = t.angles.shape[0]
     writer = SummaryWriter(str(out_dir / "tb"))
     history, started = [], time.perf_counter()
-    for epoch in tqdm(range(start_epoch, cfg.epochs), desc="learn_kinematics", disable=not progress, leave=False):
-        free_energy = run_epoch(agent, ie, optimizer, angles, positions, batch, cfg, generator)
-        history.append(
-            log_epoch(writer, epoch + 1, free_energy, evaluate(ie, angles, positions, heldout, scale, observed), truth)
-        )
-        if (epoch + 1) % cfg.checkpoint_every == 0 or epoch + 1 == cfg.epochs:
-            state = {"agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1}
-            torch.save({**state, "scale": scale, "generator": generator.get_state()}, out_dir / "checkpoint.pt")
-    writer.close()
-    steps = max(1, (cfg.epochs - start_epoch) * (n // batch))
+    try:
+        for epoch in tqdm(range(t.start_epoch, cfg.epochs), desc="learn_kinematics", disable=not progress, leave=False):
+            free_energy = run_epoch(t.agent, t.ie, t.optimizer, t.angles, t.positions, t.batch, cfg, t.generator)
+            t.epoch, t.steps = epoch + 1, t.steps + n // t.batch
+            record = evaluate(t.ie, t.angles, t.positions, t.heldout, t.scale, t.observed)
+            history.append(log_epoch(writer, epoch + 1, free_energy, record, t.truth))
+            if (epoch + 1) % cfg.checkpoint_every == 0 or epoch + 1 == cfg.epochs:
+                state = {"agent": t.agent.state_dict(), "optimizer": t.optimizer.state_dict(), "epoch": epoch + 1}
+                torch.save({**state, "scale": t.scale, "generator": t.generator.get_state()}, out_dir / "checkpoint.pt")
+    finally:
+        writer.close()  # flushed also when a run stops early
+    steps = max(1, (cfg.epochs - t.start_epoch) * (n // t.batch))
     metrics = {"steps": steps, "ms_per_step": 1000 * (time.perf_counter() - started) / steps, "epochs": cfg.epochs, "samples": n}
     if history:
         metrics.update(
@@ -316,7 +467,7 @@ def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True) -> d
             free_energy_first=history[0]["free_energy"],
             **{k: history[-1][k] for k in ("fit_position_error_rel", "position_error_rel") if k in history[-1]},
         )
-        if truth is not None:
+        if t.truth is not None:
             metrics["length_error_rel_max"] = history[-1]["length_error_rel_max"]
             metrics["length_error_rel_max_first"] = history[0]["length_error_rel_max"]
     return metrics

@@ -3,7 +3,7 @@
 from ._jvp import load_jvp_decompositions
 from .action import ActionMap, LinearActionMap, TorqueActionMap
 from .agent import Agent, StepOutput
-from .errors import DivergenceError
+from .errors import DataError, DivergenceError
 from .generalized import shift, shift_by
 from .group import AgentGroup
 from .intention import Attractor, Intentions, copy_intentions, follow_intentions
@@ -20,6 +20,7 @@ __all__ = [
     "AgentGroup",
     "Attractor",
     "Beliefs",
+    "DataError",
     "DivergenceError",
     "Inputs",
     "Intentions",

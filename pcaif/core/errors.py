@@ -6,11 +6,18 @@ from collections.abc import Sequence
 
 import torch
 
-__all__ = ["DivergenceError", "check_shape", "check_tensor"]
+__all__ = ["DataError", "DivergenceError", "check_shape", "check_tensor"]
 
 
 class DivergenceError(RuntimeError):
     """A belief update produced NaN or Inf; the agent's state was left as it was before the step."""
+
+
+class DataError(ValueError):
+    """An input file (a data set, a checkpoint) is missing, unreadable or holds the wrong contents.
+
+    The message names the config key and the file and, where it can, the row, column or array.
+    """
 
 
 def check_tensor(name: str, value: torch.Tensor, shape: Sequence[int | None] | None = None) -> None:
