@@ -142,8 +142,8 @@ class Agent(ResizableBuffers):
         """Store ``{unit: (μ̃ₓ, μ̃ᵥ or None)}`` (detached); ``None`` keeps a unit's causes.
 
         Raises:
-            ValueError: an unknown unit, a tensor whose shape differs from the stored beliefs' (batch
-                included), or NaN/Inf; raised before anything is stored.
+            ValueError: an unknown unit, a tensor whose shape (batch included), dtype or device differs from
+                the stored beliefs', or NaN/Inf; raised before anything is stored.
         """
         for name, pair in beliefs.items():
             if name not in self.units:
@@ -155,6 +155,10 @@ class Agent(ResizableBuffers):
                     expected = None if old is None else tuple(old.shape)
                     raise ValueError(f"set_beliefs: unit '{name}' {what} has shape {tuple(new.shape)}, expected {expected}")
                 check_tensor(f"set_beliefs: unit '{name}' {what}", new)
+                if new.dtype != old.dtype or new.device != old.device:
+                    raise ValueError(
+                        f"set_beliefs: unit '{name}' {what} is {new.dtype} on {new.device}, the beliefs are {old.dtype} on {old.device}"
+                    )
         self._store_beliefs(beliefs)
 
     def _store_beliefs(self, beliefs: Beliefs) -> None:
