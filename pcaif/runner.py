@@ -1,4 +1,4 @@
-"""Run a registered task and write its outputs (the run contract of DESIGN.md §4)."""
+"""Run a registered task and write its outputs: the run contract (the README's Commands section)."""
 
 from __future__ import annotations
 
