@@ -341,6 +341,21 @@ def test_an_agent_without_units_and_a_unit_of_no_agents():
             Agent([Unit("arm", (1,))], dt=dt, dt_action=dt_action)
 
 
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"state_shape": (0,)}, r"unit 'arm': state_shape \(0,\) has an empty axis"),
+        ({"state_shape": (2, 0)}, r"unit 'arm': state_shape \(2, 0\) has an empty axis"),
+        ({"state_shape": (1,), "cause_shape": (0,)}, r"unit 'arm': cause_shape \(0,\) has an empty axis"),
+    ],
+)
+def test_a_unit_with_an_empty_axis(kwargs, message):
+    """A unit without states would infer nothing, silently (its free energy is 0 whatever it observes)."""
+    with pytest.raises(ValueError, match=message):
+        Unit("arm", **kwargs)
+    assert Unit("arm", ()).mu_x.shape == (1, 2)  # a scalar state is one number an order, not an empty one
+
+
 def test_a_reset_to_no_agents_changes_nothing():
     agent = Agent([Unit("arm", (2,), init_state=torch.tensor([0.5, -0.5]), batch_size=3)], dt=0.1)
     agent.units["arm"].mu_x[:, 1] = 2.0

@@ -238,6 +238,9 @@ class Unit(ResizableBuffers):
         super().__init__()
         if orders < 1 or cause_orders < 1:
             raise ValueError(f"unit '{name}': orders and cause_orders must be >= 1, got {orders}, {cause_orders}")
+        for what, shape in (("state_shape", state_shape), ("cause_shape", cause_shape or ())):
+            if any(size < 1 for size in shape):
+                raise ValueError(f"unit '{name}': {what} {tuple(shape)} has an empty axis (every size must be >= 1)")
         dynamics_order = getattr(dynamics, "order", 1)
         if not isinstance(dynamics_order, int) or dynamics_order < 1:
             raise ValueError(f"unit '{name}': dynamics.order must be an integer >= 1, got {dynamics_order!r}")
