@@ -12,7 +12,7 @@ import math
 
 import pytest
 import torch
-from common import EXACT, assert_close
+from common import EXACT, GRADCHECK, assert_close
 
 from pcaif.bodies import BodySettings, IEArmSettings, PostureSettings, build_ie_arm, start_at
 from pcaif.hierarchy import PlanarIE, PostureReach, bent_posture, sampled_posture
@@ -155,3 +155,34 @@ def test_track_velocity_accelerates_a_joint_held_short_of_the_posture():
     assert_close(second, 0.5 * ((path[:, 2] - accel) ** 2).sum((1, 2)), EXACT)
     with pytest.raises(ValueError, match="rate must be finite and > 0"):
         TrackVelocity(field, 0.0)
+
+
+def test_posture_reach_in_motion_is_the_link_velocity_minus_the_targets_over_the_reach():
+    """Orders 2: ``(J θ*' − v') / R`` against central differences of the independent forward kinematics."""
+    g = torch.Generator().manual_seed(5)
+    lengths = [1.0, 0.7, 1.3]
+    ie = PlanarIE(chain(lengths)).double()
+    posture = torch.randn(4, 2, 1, 3, generator=g, dtype=torch.float64)  # [θ*, θ*']
+    targets = torch.randn(4, 2, 1, 2, generator=g, dtype=torch.float64)  # [v, v']
+    error = PostureReach(ie, links=[2], causes=[0], orders=2)({"intrinsic": (None, posture), "extrinsic": (None, targets)})
+    lengths_t, ancestors = ie.lengths.detach(), chain(lengths).ancestors.double()
+
+    def hand(angles):
+        return tree_forward_kinematics(angles, lengths_t, ancestors)[1][:, 2]
+
+    h = GRADCHECK["eps"]
+    velocity = (hand(posture[:, 0, 0] + h * posture[:, 1, 0]) - hand(posture[:, 0, 0] - h * posture[:, 1, 0])) / (2 * h)
+    reach = lengths_t.sum()
+    assert_close(error[:, 0, 0], (hand(posture[:, 0, 0]) - targets[:, 0, 0]) / reach, EXACT)
+    assert_close(error[:, 1, 0], (velocity - targets[:, 1, 0]) / reach, GRADCHECK)  # finite differences
+    with pytest.raises(ValueError, match="orders 2 needs two cause orders"):
+        PostureReach(ie, links=[2], causes=[0], orders=2)({"intrinsic": (None, posture[:, :1]), "extrinsic": (None, targets)})
+
+
+def test_posture_attractor_feeds_the_postures_velocity_forward():
+    from pcaif.hierarchy import PostureAttractor
+
+    x = torch.tensor([[[0.0, 1.0]]], dtype=torch.float64)
+    path = torch.tensor([[[[0.5, 1.0]], [[0.2, -0.1]]]], dtype=torch.float64)  # [θ*, θ*'] (B, 2, E, L)
+    f = PostureAttractor(gain=0.4)(x, path)
+    assert_close(f, 0.4 * (path[:, 0] - x) + path[:, 1], EXACT)

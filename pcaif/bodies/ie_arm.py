@@ -480,7 +480,8 @@ def _posture_intention(arm: IEArmSettings, ie: PlanarIE, body: BodySpec, target_
         generator = torch.Generator().manual_seed(seed)
         targets = starts[:, : len(target_links)]
         start = sampled_posture(ie, target_links, targets, limits, start[None], cfg.samples, generator, start=init)
-    reach = PostureReach(ie, target_links, list(range(len(target_links))))
+    # two orders: the posture's path moves with the targets' believed velocity (PostureReach, orders 2)
+    reach = PostureReach(ie, target_links, list(range(len(target_links))), orders=2)
     constraints = {"reach": Constraint(reach, Precision(cfg.pi, name="intrinsic/reach"))}
     if cfg.pi_limits > 0:
         wall = PostureLimits(limits[:, 0], limits[:, 1])
@@ -488,6 +489,7 @@ def _posture_intention(arm: IEArmSettings, ie: PlanarIE, body: BodySpec, target_
     return {
         "cause_shape": (1, len(body)),
         "init_cause": start.unsqueeze(-2),  # (1, L) or (B, 1, L)
+        "cause_orders": 2,
         "cause_rate": cfg.rate,
         "constraints": constraints,
         "dynamics": _posture_dynamics(arm, len(body)),

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 
 import torch
 from torch import nn
+from torch.func import jvp
 
 from .ie import PlanarIE
 
@@ -116,10 +117,18 @@ class PostureReach(nn.Module):
     not the belief about the target. ``x(θ*)`` is the forward kinematics of the same
     :class:`~pcaif.hierarchy.PlanarIE` as the IE link (learned lengths or weights included).
 
+    With ``orders = 2`` the error also holds in motion: ``ε' = (J(θ*) θ*' − v_c') / R_j``, the velocity of the
+    posture's link end (a jvp of the forward kinematics along ``θ*'``, the cause's first order) against the
+    target's believed velocity. It infers ``θ*'`` (``J θ*' = v'`` in the least-squares sense), so the
+    posture's path moves with a moving target instead of trailing it, and :class:`PostureAttractor` adds
+    ``θ*'`` to its pull as :class:`~pcaif.hierarchy.ExtrinsicAttractor` adds ``v'``. It needs two cause orders
+    in both units.
+
     Args:
         ie: the body's transformations.
         links: the link of each target; causes: the extrinsic cause of each target.
         intrinsic, extrinsic: the units' names.
+        orders: 1, or 2 for the motion error too (the output is then ``(B, 2, C', 2)``).
     """
 
     def __init__(
@@ -130,21 +139,34 @@ class PostureReach(nn.Module):
         intrinsic: str = "intrinsic",
         extrinsic: str = "extrinsic",
         entity: int = 0,
+        orders: int = 1,
     ):
         super().__init__()
         if len(links) != len(causes) or not links:
             raise ValueError(f"posture reach: one link per target cause, got links {list(links)} and causes {list(causes)}")
-        self.ie, self.intrinsic, self.extrinsic, self.entity = ie, intrinsic, extrinsic, entity
+        if orders not in (1, 2):
+            raise ValueError(f"posture reach: orders must be 1 or 2, got {orders}")
+        self.ie, self.intrinsic, self.extrinsic, self.entity, self.orders = ie, intrinsic, extrinsic, entity, orders
         self.register_buffer("links", torch.tensor(list(links)))
         self.register_buffer("causes", torch.tensor(list(causes)))
         self.register_buffer("chains", ie.body.ancestors[list(links)].clone())  # (C', L): each link and its ancestors
 
+    def _ends(self, posture: torch.Tensor) -> torch.Tensor:
+        return self.ie.chain_from_angles(posture)[..., :2].index_select(1, self.links)  # (B, C', 2)
+
     def forward(self, beliefs) -> torch.Tensor:
-        posture = beliefs[self.intrinsic][1][:, 0, self.entity]  # (B, L)
-        target = beliefs[self.extrinsic][1][:, 0].index_select(1, self.causes).detach()  # (B, C', 2)
-        ends = self.ie.chain_from_angles(posture)[..., :2].index_select(1, self.links)  # (B, C', 2)
-        reach = self.chains.to(ends) @ self.ie.lengths.to(ends)  # (C',): follows learned lengths
-        return (ends - target) / reach.unsqueeze(-1)
+        posture = beliefs[self.intrinsic][1][:, :, self.entity]  # (B, Kv, L)
+        targets = beliefs[self.extrinsic][1].index_select(2, self.causes).detach()  # (B, Kv, C', 2)
+        reach = (self.chains.to(posture) @ self.ie.lengths.to(posture)).unsqueeze(-1)  # (C', 1): follows learned lengths
+        if self.orders == 1:
+            return (self._ends(posture[:, 0]) - targets[:, 0]) / reach
+        if posture.shape[1] < 2 or targets.shape[1] < 2:
+            raise ValueError(
+                f"posture reach: orders 2 needs two cause orders in '{self.intrinsic}' and '{self.extrinsic}', "
+                f"got {posture.shape[1]} and {targets.shape[1]}"
+            )
+        ends, velocity = jvp(self._ends, (posture[:, 0],), (posture[:, 1],))
+        return torch.stack([ends - targets[:, 0], velocity - targets[:, 1]], dim=1) / reach
 
 
 class PostureLimits(nn.Module):
@@ -168,7 +190,9 @@ class PostureAttractor(nn.Module):
     the intention back toward the current posture): a straight line in joint space, no joint faster than
     ``s`` radians per unit time. With ``max_accel`` ``α`` (per joint) each joint's speed is also capped at
     ``√(2 α |Δ_j|)``, the speed from which it can still brake to rest at ``θ*_j`` with deceleration ``α``:
-    a joint driven by a torque is asked for no motion its actuator cannot stop.
+    a joint driven by a torque is asked for no motion its actuator cannot stop. With a cause path
+    ``[θ*, θ*']`` the posture's own velocity is added, ``f + θ*'``: the angles follow a moving posture
+    without lag.
 
     Args:
         gain: ``k`` (per unit time); max_speed: ``s`` (``None``: no cap); max_accel: ``(L,)`` or a scalar
@@ -188,7 +212,8 @@ class PostureAttractor(nn.Module):
         self.register_buffer("max_accel", accel)
 
     def forward(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        delta = v[:, 0].detach() - x  # (B, E, L)
+        v = v.detach()
+        delta = v[:, 0] - x  # (B, E, L)
         pull = self.gain * delta
         if self.max_speed is not None:
             fastest = pull.abs().amax(dim=-1, keepdim=True)
@@ -196,6 +221,8 @@ class PostureAttractor(nn.Module):
         if self.max_accel is not None:  # the braking cap, where it binds (the linear pull is slower near θ*)
             stoppable = (2 * self.max_accel.to(delta) * delta.abs()).clamp_min(1e-12).sqrt()
             pull = torch.where(pull.abs() > stoppable, stoppable * torch.sign(pull), pull)
+        if v.shape[1] > 1:  # the posture's own motion, fed forward (a moving target's)
+            pull = pull + v[:, 1]
         return pull
 
 
