@@ -41,6 +41,14 @@ class DiscreteSettings:
         learn_A: accumulate Dirichlet counts ``pA`` every step (the model must have ``pA``).
         learn_D: accumulate ``pD`` at the end of every trial (the model must have ``pD``).
         lr_A: learning rate of ``pA``. lr_D: learning rate of ``pD``.
+        inference: how the posterior over the current state is found: ``"mean_field"`` (the factorised
+            fixed point, :func:`~pcaif.discrete.inference.posterior`) or ``"exact"`` (Bayes' rule over the
+            joint state, then its marginals: :func:`~pcaif.discrete.inference.exact_posterior`; ``Π_f S_f``
+            entries a step, for small models whose modalities depend on several factors).
+        next_prior: the empirical prior of the next step: ``"action"``, ``B_u q(s_τ)`` for the chosen action
+            ``u``, or ``"policies"``, the Bayesian model average ``Σ_π q(π) s_{π,τ+1}`` (:attr:`~DiscreteAgent.next_state`),
+            the state a hybrid interface predicts its causes from (``v = A s``), so that the discrete
+            posterior and the continuous side start from the same prior.
     """
 
     gamma: float = 1.0
@@ -51,6 +59,12 @@ class DiscreteSettings:
     learn_D: bool = False
     lr_A: float = 1.0
     lr_D: float = 1.0
+    inference: str = "mean_field"
+    next_prior: str = "action"
+
+
+INFERENCE_MODES = ("mean_field", "exact")
+NEXT_PRIORS = ("action", "policies")
 
 
 class DiscreteAgent(nn.Module):
@@ -227,11 +241,17 @@ class DiscreteAgent(nn.Module):
             self._tree = policy_tree(self.model, self.policies)
             self._onehots = first_actions(self.policies, self.model.dtype)
         s = self.settings
-        return self._infer_and_plan(self.model, self.policies, prior, evidence, s.gamma, s.iterations, self._tree, self._onehots)
+        exact = s.inference == "exact"
+        return self._infer_and_plan(
+            self.model, self.policies, prior, evidence, s.gamma, s.iterations, self._tree, self._onehots, exact
+        )
 
     def _store(self, r: StepResult, action: torch.Tensor) -> None:
-        rows = torch.arange(action.shape[0], device=action.device)
-        prior = torch.cat([p[rows, u] for p, u in zip(r.priors_by_action, action.T, strict=True)], -1)
+        if self.settings.next_prior == "policies":
+            prior = torch.cat(r.next_state, -1)
+        else:
+            rows = torch.arange(action.shape[0], device=action.device)
+            prior = torch.cat([p[rows, u] for p, u in zip(r.priors_by_action, action.T, strict=True)], -1)
         self._put(states=torch.cat(r.qs, -1), prior_states=prior, next_states=torch.cat(r.next_state, -1))
         self._put(q_pi=r.q_pi, G=r.evaluation.G, action=action)
         self.t += 1
@@ -307,6 +327,10 @@ def _check_compatible(model: DiscreteModel, policies: Policies, modalities, sett
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     if settings.action_selection not in ACTION_MODES:
         raise ValueError(f"action_selection must be one of {ACTION_MODES}, got {settings.action_selection!r}")
+    if settings.inference not in INFERENCE_MODES:
+        raise ValueError(f"inference must be one of {INFERENCE_MODES}, got {settings.inference!r}")
+    if settings.next_prior not in NEXT_PRIORS:
+        raise ValueError(f"next_prior must be one of {NEXT_PRIORS}, got {settings.next_prior!r}")
     if settings.learn_A and model.pA is None:
         raise ValueError("learn_A needs a model built with pA (Dirichlet counts over A)")
     if settings.learn_D and model.pD is None:

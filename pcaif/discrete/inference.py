@@ -8,6 +8,8 @@ the empirical prior (``D`` at the first step, ``B_u s`` afterwards) and the outc
 solved by a parallel fixed-point iteration over the factors (every factor updated from the previous
 iterate, from a uniform start, as pymdp's ``fpi``). With one factor it is Bayes' rule in one pass; with
 several it is the mean-field (factorised) posterior, exact when each modality depends on one factor.
+:func:`exact_posterior` is the alternative for small joint spaces: Bayes' rule over the joint state
+``q(s) ∝ Π_f prior_f(s^f) p(o | s)`` (``N = Π_f S_f`` entries), then its marginals.
 
 Evidence for a modality is either an outcome index ``(B,)`` (an observation) or a float log-likelihood over
 its outcomes ``l (B, O_m)`` (a hybrid unit's accumulated log evidence, ``eq:log_ev``), which enters as
@@ -30,6 +32,7 @@ __all__ = [
     "check_evidence",
     "infer_states",
     "posterior",
+    "exact_posterior",
     "free_energy_terms",
     "free_energy_from_log_likelihood",
     "predict_states",
@@ -146,6 +149,36 @@ def posterior(ll: torch.Tensor, prior: Sequence[torch.Tensor], iterations: int =
         qs = [torch.softmax(lq, -1) for lq in log_q]
         log_q = [_expect_except(ll, qs, f) + log_prior[f] for f in range(len(prior))]
     return [torch.softmax(lq, -1) for lq in log_q]
+
+
+def exact_posterior(ll: torch.Tensor, prior: Sequence[torch.Tensor]) -> tuple[list[torch.Tensor], torch.Tensor, torch.Tensor]:
+    r"""Bayes' rule over the joint state, ``q(s) = σ(ll(s) + Σ_f ln prior_f(s^f))``, and its marginals.
+
+    The factorised prior (``D``, or the prediction from the last step) times the likelihood of all the
+    observed modalities, normalised over the ``N = Π_f S_f`` joint states: the exact posterior of one step,
+    whatever the modalities depend on (the mean-field :func:`posterior` is exact only when each modality
+    depends on one factor). The free energy is then exact too: ``F = KL[q ‖ prior] − E_q[ln p(o|s)] = −ln p(o)``.
+
+    Args:
+        ll: ``ln p(o | s)`` ``(B, S_1, …, S_F)`` (:func:`log_likelihood`).
+        prior: ``F`` tensors ``(B, S_f)``.
+
+    Returns:
+        ``(qs, complexity, inaccuracy)``: the ``F`` marginals ``(B, S_f)`` of the joint posterior,
+        ``KL[q(s) ‖ Π_f prior_f]`` ``(B,)`` and ``−E_{q(s)}[ln p(o|s)]`` ``(B,)``.
+    """
+    log_prior = log_stable(prior[0])
+    for p in prior[1:]:  # (B, N): Σ_f ln max(prior_f, EPS), the first factor varying slowest (as joint)
+        log_prior = (log_prior.unsqueeze(-1) + log_stable(p).unsqueeze(-2)).flatten(-2)
+    flat_ll = ll.flatten(1)  # (B, N)
+    log_q = torch.log_softmax(flat_ll + log_prior, -1)
+    q = log_q.exp()
+    complexity = (q * (log_q - log_prior)).sum(-1)
+    inaccuracy = -(q * flat_ll).sum(-1)
+    q_joint = q.reshape(ll.shape)
+    F = len(prior)
+    qs = [q_joint.sum([g + 1 for g in range(F) if g != f]) if F > 1 else q_joint for f in range(F)]
+    return qs, complexity, inaccuracy
 
 
 def free_energy_terms(

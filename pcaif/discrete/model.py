@@ -24,8 +24,10 @@ def log_stable(p: torch.Tensor) -> torch.Tensor:
 
 
 def _as_tensor(x, dtype, device) -> torch.Tensor:
+    """``x`` as a tensor of ``dtype`` on ``device``, contiguous (an expanded view, stored as a buffer, could not be
+    loaded into by ``load_state_dict``)."""
     t = torch.as_tensor(x, device=device)
-    return t.to(dtype) if dtype is not None else t
+    return (t.to(dtype) if dtype is not None else t).contiguous()
 
 
 class DiscreteModel(nn.Module):

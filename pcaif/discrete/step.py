@@ -13,7 +13,7 @@ import torch
 
 from .action import action_marginals
 from .efe import PolicyEvaluation, PrefixLevel, evaluate_policies, marginal_next_state, policy_posterior
-from .inference import Evidence, free_energy_from_log_likelihood, log_likelihood, posterior
+from .inference import Evidence, exact_posterior, free_energy_from_log_likelihood, log_likelihood, posterior
 from .model import DiscreteModel
 from .policies import Policies
 
@@ -40,6 +40,7 @@ def infer_and_plan(
     iterations: int,
     tree: list[PrefixLevel] | None = None,
     onehots: list[torch.Tensor] | None = None,
+    exact: bool = False,
 ) -> StepResult:
     """State inference (the update after ``eq:disc_fe``), ``G`` (``eq:exp``), ``q(π)``, the action marginals,
     the marginal predicted next state and the next empirical prior ``B_u s`` for every action ``u``.
@@ -51,10 +52,15 @@ def infer_and_plan(
         gamma: policy precision; iterations: fixed-point iterations of the multi-factor state update.
         tree, onehots: :func:`~pcaif.discrete.policy_tree` and
             :func:`~pcaif.discrete.action.first_actions`, if already computed.
+        exact: Bayes' rule over the joint state (:func:`~pcaif.discrete.inference.exact_posterior`) instead
+            of the mean-field fixed point.
     """
     ll = log_likelihood(model, evidence, prior[0].shape[0], check=False)
-    qs = posterior(ll, prior, iterations)
-    complexity, inaccuracy = free_energy_from_log_likelihood(qs, prior, ll)
+    if exact:
+        qs, complexity, inaccuracy = exact_posterior(ll, prior)
+    else:
+        qs = posterior(ll, prior, iterations)
+        complexity, inaccuracy = free_energy_from_log_likelihood(qs, prior, ll)
     evaluation = evaluate_policies(model, qs, policies, tree, check=False)  # qs are the posterior just computed
     q_pi = policy_posterior(evaluation.G, policies.habits, gamma)
     marginals = action_marginals(q_pi, policies, onehots)

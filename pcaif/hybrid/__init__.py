@@ -9,11 +9,17 @@ r"""Hybrid units (Chapter 4.1, ``fig:hybrid``): categorical hidden causes over i
 * :func:`reduced_log_evidence`, :func:`model_comparison`, :func:`combine_evidence`: the pure functions.
 * :func:`with_stay`: add ``i_stay(x) = x``.
 * :class:`WindowPlanner`: a discrete agent that sets a cause's prior every window from its evidence.
+* :class:`HybridLevel`, :class:`HybridLevels`: categorical causes on parts of any units (the levels of an IE
+  hierarchy, per entity), their reduced log-evidences in one batched call over a level axis.
+* :class:`HybridInterface`: one factorised discrete model over many hybrid levels, each through its own
+  ``A⁽ⁱ⁾``; every level's evidence enters the discrete posterior once per discrete step.
 """
 
 from .agent import HybridAgent, WindowListener
 from .cause import CategoricalCause
-from .intentions import stay_intention, with_stay
+from .intentions import posture_intentions, stay_intention, with_stay
+from .interface import HybridInterface
+from .levels import HybridLevel, HybridLevels, LevelDynamics, level_entries
 from .planner import WindowPlanner
 from .reduction import combine_evidence, model_comparison, reduced_log_evidence, reduced_posterior
 from .unit import HybridUnit
@@ -21,11 +27,17 @@ from .unit import HybridUnit
 __all__ = [
     "CategoricalCause",
     "HybridAgent",
+    "HybridInterface",
+    "HybridLevel",
+    "HybridLevels",
     "HybridUnit",
+    "LevelDynamics",
     "WindowListener",
     "WindowPlanner",
     "combine_evidence",
+    "level_entries",
     "model_comparison",
+    "posture_intentions",
     "reduced_log_evidence",
     "reduced_posterior",
     "stay_intention",

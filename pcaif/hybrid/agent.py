@@ -12,6 +12,8 @@ from ..core.agent import Agent, StepOutput
 from ..core.unit import Unit
 from ..core.update import Inputs, Update
 from .cause import CategoricalCause
+from .interface import HybridInterface
+from .levels import HybridLevels
 from .reduction import combine_evidence
 from .unit import HybridUnit
 
@@ -36,7 +38,16 @@ class HybridAgent(Agent):
        model reads ``l`` there and may call ``cause.set_prior``), and ``v ← σ(ln H_v + l)`` (``eq:disc_v``);
     3. the accumulation starts over and the new ``v`` is written to the units' ``μ_v``.
 
-    If a listener raises, the whole step is undone (see :meth:`step`).
+    With ``levels`` (:class:`~pcaif.hybrid.HybridLevels`: categorical causes on parts of any units, e.g.
+    the levels of an IE hierarchy) the same three pathways run for all levels at once: one batched
+    ``L`` ``(B, Lv, M)`` a step, ``l ← l + Δt L``, and at the end of each level's window ``v ← σ(ln H + l)``
+    (a level without a discrete model then forgets ``l``). With an ``interface``
+    (:class:`~pcaif.hybrid.HybridInterface`) a discrete model sets the linked levels' ``H = A⁽ⁱ⁾ s`` before
+    the first step and at the end of every period, from their evidence accumulated over the period (see
+    :mod:`pcaif.hybrid.interface`); within a period, ``l`` of a linked level keeps accumulating across its
+    windows.
+
+    If a listener or the interface raises, the whole step is undone (see :meth:`step`).
 
     It runs in the library's control loop unchanged: ``pcaif.rollout(agent, plant, steps)``.
 
@@ -44,6 +55,8 @@ class HybridAgent(Agent):
         units: as for :class:`~pcaif.Agent`.
         hybrids: one :class:`HybridUnit` per hybrid unit (a unit appears at most once).
         causes: the :class:`CategoricalCause` objects the hybrids name; several hybrids may share one.
+        levels: hybrid levels over the units (their units' dynamics include ``levels.dynamics(unit)``).
+        interface: a discrete model over (some of) the ``levels``.
         listeners: window listeners ``fn(cause, log_evidence)``, called in this order. Those that are
             ``nn.Module``\ s (e.g. a discrete level with its own state) are held in
             :attr:`listener_modules`, so ``to()``, ``state_dict()`` and ``load_state_dict()`` reach them;
@@ -52,21 +65,27 @@ class HybridAgent(Agent):
 
     Raises:
         ValueError: a hybrid names an unknown unit or cause, a unit has two hybrids, the number of
-            intentions differs from the cause's, or the batch sizes differ.
+            intentions differs from the cause's, the levels do not fit the units (:meth:`HybridLevels.check_units`),
+            an interface comes without levels or was built for other levels, or the batch sizes differ.
     """
 
     def __init__(
         self,
         units: Sequence[Unit],
         *,
-        hybrids: Sequence[HybridUnit],
-        causes: Sequence[CategoricalCause],
+        hybrids: Sequence[HybridUnit] = (),
+        causes: Sequence[CategoricalCause] = (),
         listeners: Sequence[WindowListener] = (),
+        levels: HybridLevels | None = None,
+        interface: HybridInterface | None = None,
         dt: float,
         **agent_kwargs,
     ):
         super().__init__(units, dt=dt, **agent_kwargs)
         self._check_hybrids(hybrids, causes)
+        self._check_levels(levels, interface)
+        self.levels, self.interface = levels, interface
+        self._pending_levels: torch.Tensor | None = None
         self.hybrids = nn.ModuleDict({h.unit_name: h for h in hybrids})
         self.causes = nn.ModuleDict({c.name: c for c in causes})
         self.listeners = list(listeners)
@@ -94,6 +113,17 @@ class HybridAgent(Agent):
             if c.batch_size != self.batch_size:
                 raise ValueError(f"hybrid agent: cause '{c.name}' has batch size {c.batch_size}, the units {self.batch_size}")
 
+    def _check_levels(self, levels: HybridLevels | None, interface: HybridInterface | None) -> None:
+        if levels is None:
+            if interface is not None:
+                raise ValueError("hybrid agent: an interface needs the levels it links (levels=...)")
+            return
+        levels.check_units(self.units)
+        if levels.batch_size != self.batch_size:
+            raise ValueError(f"hybrid agent: the levels have batch size {levels.batch_size}, the units {self.batch_size}")
+        if interface is not None and interface.level_names != levels.names:
+            raise ValueError(f"hybrid agent: the interface was built for levels {interface.level_names}, not {levels.names}")
+
     def members(self, cause: str) -> list[HybridUnit]:
         """The hybrid units that share ``cause``."""
         return [h for h in self.hybrids.values() if h.cause == cause]
@@ -107,6 +137,10 @@ class HybridAgent(Agent):
             cause.reset(self.batch_size)
         for h in self.hybrids.values():
             h.reset(self.batch_size)
+        if self.levels is not None:
+            self.levels.reset(self.batch_size)
+        if self.interface is not None:
+            self.interface.reset(self.batch_size)
         for listener in self.listener_modules:
             if callable(getattr(listener, "reset", None)):
                 listener.reset(self.batch_size)
@@ -128,6 +162,11 @@ class HybridAgent(Agent):
             evidence = h.log_evidence(self.units[name], update.beliefs[name][0], self.causes[h.cause].probs)
             h.check_evidence(evidence, int(self.t))
             self._pending[name] = evidence
+        self._pending_levels = None
+        if self.levels is not None:
+            evidence = self.levels.log_evidence(self.units, update.beliefs)  # (B, Lv, M): every level at once
+            self.levels.check_evidence(evidence, int(self.t))
+            self._pending_levels = evidence
 
     def step(self, obs: Mapping[str, torch.Tensor] | None = None, inputs: Inputs | None = None) -> StepOutput:
         """One continuous step, the evidence accumulation and, at a window's end, the model comparison.
@@ -135,15 +174,20 @@ class HybridAgent(Agent):
         Raises:
             ValueError, DivergenceError: as :meth:`Agent.step`, also for a non-finite log-evidence; the
                 agent and its causes are unchanged.
-            Exception: whatever a listener raises at a window's end; the whole step is undone (beliefs,
-                action, sensors, ``t``, the evidence, the causes and every ``nn.Module`` listener are as
-                before the call), so the step can be retried. A plain-callable listener must undo its own
-                changes before it raises.
+            Exception: whatever a listener or the interface (its ``observe``, the discrete step) raises;
+                the whole step is undone (beliefs, action, sensors, ``t``, the evidence, the causes, the
+                levels, the interface and every ``nn.Module`` listener are as before the call), so the step
+                can be retried. A plain-callable listener must undo its own changes before it raises.
         """
         ending = bool(self.listeners) and any(int(c.step_in_window) + 1 >= c.window for c in self.causes.values())
-        before = self._snapshot() if ending else None
-        out = super().step(obs, inputs)
+        itf = self.interface
+        starting = itf is not None and not bool(itf.started)
+        discrete = itf is not None and (starting or int(itf.step_in_period) + 1 >= itf.period)
+        before = self._snapshot() if ending or discrete else None
         try:
+            if starting:
+                itf.start(self.levels)  # the first discrete step sets the priors the first continuous step uses
+            out = super().step(obs, inputs)
             self._after_continuous_step()
         except BaseException:
             if before is not None:
@@ -159,6 +203,20 @@ class HybridAgent(Agent):
             if cause.advance():
                 self._end_window(cause)
         self._write_causes()
+        if self.levels is not None:
+            self._after_levels_step()
+
+    def _after_levels_step(self) -> None:
+        """``l ← l + Δt L``; window ends: ``v ← σ(ln H + l)`` (unlinked levels forget ``l``); period end: the discrete step."""
+        levels, itf = self.levels, self.interface
+        levels.accumulate(self._pending_levels, self.dt)
+        self._pending_levels = None
+        ended = levels.advance()
+        levels.compare(ended)
+        linked = itf.linked if itf is not None else torch.zeros_like(ended)
+        levels.clear(ended & ~linked)
+        if itf is not None and itf.advance():
+            itf.step(levels)
 
     def _end_window(self, cause: CategoricalCause) -> None:
         members = self.members(cause.name)
@@ -185,3 +243,4 @@ class HybridAgent(Agent):
             module._buffers[name] = None
         self.load_state_dict(state)
         self._pending = {}
+        self._pending_levels = None

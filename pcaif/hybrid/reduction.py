@@ -27,24 +27,25 @@ def reduced_posterior(
     .. math:: P_{x,m} = P_x + Π_{x,m} − Π_x,\qquad μ'_{x,m} = P_{x,m}^{-1} (P_x μ' + Π_{x,m} f_m − Π_x η').
 
     Args:
-        mu: full posterior mean ``μ'`` ``(B, n)``.
-        posterior_precision: ``P_x``, broadcastable to ``(B, n)``.
-        eta: full prior mean ``η'`` ``(B, n)``.
-        prior_precision: ``Π_x``, broadcastable to ``(B, n)``.
-        f: reduced prior means ``f_m`` ``(B, M, n)``.
-        reduced_precision: ``Π_{x,m}``, broadcastable to ``(B, M, n)``.
+        mu: full posterior mean ``μ'`` ``(*L, n)``: any leading axes ``L`` (a batch ``(B,)``, or batch and
+            levels ``(B, Lv)``: every hybrid level of a hierarchy in one call).
+        posterior_precision: ``P_x``, broadcastable to ``(*L, n)``.
+        eta: full prior mean ``η'`` ``(*L, n)``.
+        prior_precision: ``Π_x``, broadcastable to ``(*L, n)``.
+        f: reduced prior means ``f_m`` ``(*L, M, n)``.
+        reduced_precision: ``Π_{x,m}``, broadcastable to ``(*L, M, n)``.
 
     Returns:
-        ``μ'_{x,m}`` ``(B, M, n)`` and ``P_{x,m}`` broadcastable to ``(B, M, n)``.
+        ``μ'_{x,m}`` ``(*L, M, n)`` and ``P_{x,m}`` broadcastable to ``(*L, M, n)``.
     """
-    p, pi = _over_models(posterior_precision), _over_models(prior_precision)  # broadcastable to (B, 1, n)
+    p, pi = _over_models(posterior_precision), _over_models(prior_precision)  # broadcastable to (…, 1, n)
     p_m = p + reduced_precision - pi
-    mu_m = (p * mu.unsqueeze(1) + reduced_precision * f - pi * eta.unsqueeze(1)) / p_m
+    mu_m = (p * mu.unsqueeze(-2) + reduced_precision * f - pi * eta.unsqueeze(-2)) / p_m
     return mu_m, p_m
 
 
 def _over_models(precision: torch.Tensor) -> torch.Tensor:
-    """A precision broadcastable to ``(B, n)`` made broadcastable to ``(B, M, n)``."""
+    """A precision broadcastable to ``(…, n)`` made broadcastable to ``(…, M, n)``."""
     precision = torch.as_tensor(precision)
     return precision.unsqueeze(-2) if precision.dim() else precision
 
@@ -77,25 +78,27 @@ def reduced_log_evidence(
     The result is exact for Gaussians; it is the Laplace approximation otherwise.
 
     Args:
-        mu: ``μ'`` ``(B, n)``; posterior_precision: ``P_x`` (broadcastable to ``(B, n)``).
-        eta: ``η'`` ``(B, n)``; prior_precision: ``Π_x`` (broadcastable to ``(B, n)``).
-        f: ``f_m`` ``(B, M, n)``.
-        reduced_precision: ``Π_{x,m}`` broadcastable to ``(B, M, n)``; ``None`` means ``Π_x`` for every ``m``.
+        mu: ``μ'`` ``(*L, n)``, with any leading axes ``L``: ``(B,)`` for one unit, ``(B, Lv)`` for the
+            ``Lv`` levels of :class:`~pcaif.hybrid.HybridLevels` at once (no loop over levels).
+        posterior_precision: ``P_x`` (broadcastable to ``(*L, n)``).
+        eta: ``η'`` ``(*L, n)``; prior_precision: ``Π_x`` (broadcastable to ``(*L, n)``).
+        f: ``f_m`` ``(*L, M, n)``.
+        reduced_precision: ``Π_{x,m}`` broadcastable to ``(*L, M, n)``; ``None`` means ``Π_x`` for every ``m``.
 
     Returns:
-        ``(B, M)``.
+        ``(*L, M)``.
     """
-    p = _broadcast(posterior_precision, mu, mu.shape, "posterior_precision")  # (B, n)
-    pi = _broadcast(prior_precision, mu, mu.shape, "prior_precision")  # (B, n)
+    p = _broadcast(posterior_precision, mu, mu.shape, "posterior_precision")  # (*L, n)
+    pi = _broadcast(prior_precision, mu, mu.shape, "prior_precision")  # (*L, n)
     pi_m = (
-        pi.unsqueeze(1).expand(f.shape)
+        pi.unsqueeze(-2).expand(f.shape)
         if reduced_precision is None
         else _broadcast(reduced_precision, mu, f.shape, "reduced_precision")
     )
-    mu_m, p_m = reduced_posterior(mu, p, eta, pi, f, pi_m)  # (B, M, n) each
-    log_det = (pi_m.log() + (p.log() - pi.log()).unsqueeze(1) - p_m.log()).sum(-1)  # (B, M)
-    quad_m = (p_m * mu_m.square() - pi_m * f.square()).sum(-1)  # (B, M)
-    quad = (p * mu.square() - pi * eta.square()).sum(-1, keepdim=True)  # (B, 1)
+    mu_m, p_m = reduced_posterior(mu, p, eta, pi, f, pi_m)  # (*L, M, n) each
+    log_det = (pi_m.log() + (p.log() - pi.log()).unsqueeze(-2) - p_m.log()).sum(-1)  # (…, M)
+    quad_m = (p_m * mu_m.square() - pi_m * f.square()).sum(-1)  # (…, M)
+    quad = (p * mu.square() - pi * eta.square()).sum(-1, keepdim=True)  # (…, 1)
     return 0.5 * (log_det + quad_m - quad)
 
 
