@@ -208,14 +208,18 @@ def pcaif(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     )
 
 
-def test_a_process_prints_one_line_and_debug_shows_the_traceback(tmp_path):
+def test_a_process_prints_one_line_and_debug_shows_the_traceback(tmp_path, monkeypatch):
     quiet = pcaif("train", "my.yml", cwd=tmp_path)
     assert (quiet.returncode, quiet.stdout, quiet.stderr) == (2, "", "pcaif: error: my.yml: no such config file\n")
-    for args in (["--debug", "train", "my.yml"], ["train", "my.yml", "--debug"]):
-        loud = pcaif(*args, cwd=tmp_path)
-        assert loud.returncode == 1 and "Traceback (most recent call last)" in loud.stderr
-        assert loud.stderr.rstrip().endswith("ConfigError: my.yml: no such config file")
+    assert "Traceback" not in quiet.stderr
+    loud = pcaif("--debug", "train", "my.yml", cwd=tmp_path)
+    assert loud.returncode == 1 and "Traceback (most recent call last)" in loud.stderr
+    assert loud.stderr.rstrip().endswith("ConfigError: my.yml: no such config file")
     assert list(tmp_path.iterdir()) == []
+    monkeypatch.chdir(tmp_path)
+    for args in (["--debug", "run", "nope"], ["run", "nope", "--debug"]):  # before or after the command: raised
+        with pytest.raises(tasks.UnknownTaskError, match="unknown task 'nope'"):
+            main(args)
 
 
 def test_a_gif_run_prints_no_library_info_and_no_warning(tmp_path):
