@@ -166,7 +166,7 @@ def test_bad_plant_action_and_object():
 
 
 def test_unit_construction_errors():
-    with pytest.raises(ValueError, match="unit 'u': dynamics need orders >= 2"):
+    with pytest.raises(ValueError, match="unit .u.: dynamics of order 1 need orders >= 2 and a dynamics_precision, got orders 1"):
         Unit("u", (1,), orders=1, dynamics=lambda x, v: x, dynamics_precision=Precision(1.0))
     with pytest.raises(ValueError, match=r"unit 'u': init_state of shape \(2,\) does not fit \(3,\)"):
         Unit("u", (3,), init_state=torch.zeros(2))
