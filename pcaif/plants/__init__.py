@@ -3,9 +3,20 @@
 from .arm import ArmWorld
 from .base import Observation, Plant
 from .eyes import BinocularEyes
+from .grasp import GraspWorld
 from .gym import GymPlant, reacher_observation  # noqa: F401 (gymnasium is imported on use)
 from .objects import MovingObjects, ObjectSpec
 from .torque import TorqueArm
 from .wrapper import PlantWrapper
 
-__all__ = ["ArmWorld", "BinocularEyes", "MovingObjects", "ObjectSpec", "Observation", "Plant", "PlantWrapper", "TorqueArm"]
+__all__ = [
+    "ArmWorld",
+    "BinocularEyes",
+    "GraspWorld",
+    "MovingObjects",
+    "ObjectSpec",
+    "Observation",
+    "Plant",
+    "PlantWrapper",
+    "TorqueArm",
+]
