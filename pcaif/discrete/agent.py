@@ -9,6 +9,7 @@ continuous units, so the TensorBoard sink logs no hidden causes).
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from collections.abc import Mapping, Sequence
 
 import torch
@@ -38,9 +39,12 @@ class DiscreteSettings:
         action_selection: ``"deterministic"`` (argmax of the action marginal) or ``"stochastic"``.
         action_precision: ``α`` of stochastic selection (samples ``∝ p(u)^α``).
         iterations: fixed-point iterations of the multi-factor state update.
-        learn_A: accumulate Dirichlet counts ``pA`` every step (the model must have ``pA``).
+        learn_A: accumulate Dirichlet counts ``pA`` every step (the model must have ``pA``):
+            ``pA_m += η_A o_m ⊗ q(s)``, ``o_m`` one-hot for an index, ``σ(ln A_m s + l)`` for a log evidence
+            (:mod:`pcaif.discrete.learning`).
         learn_D: accumulate ``pD`` at the end of every trial (the model must have ``pD``).
-        lr_A: learning rate of ``pA``. lr_D: learning rate of ``pD``.
+        lr_A: learning rate ``η_A`` of ``pA``. lr_D: learning rate ``η_D`` of ``pD``. Finite and ``>= 0``: the
+            weight of one step's (one trial's) counts against the prior concentration ``Σ pA`` (``Σ pD``).
         inference: how the posterior over the current state is found: ``"mean_field"`` (the factorised
             fixed point, :func:`~pcaif.discrete.inference.posterior`) or ``"exact"`` (Bayes' rule over the
             joint state, then its marginals: :func:`~pcaif.discrete.inference.exact_posterior`; ``Π_f S_f``
@@ -175,7 +179,7 @@ class DiscreteAgent(nn.Module):
         self.register_buffer("action", torch.zeros(B, self.model.num_factors, dtype=torch.long, device=D.device))
         self.t = 0
         self.generator.manual_seed(self.seed)
-        self._history: list[tuple[list[torch.Tensor], torch.Tensor]] = []
+        self._history: list[tuple[list[torch.Tensor], torch.Tensor]] = []  # (q(s_t) per factor, transition weights)
 
     def get_extra_state(self) -> dict:
         return {
@@ -188,7 +192,11 @@ class DiscreteAgent(nn.Module):
         self.t = state["t"]
         self.generator.set_state(state["generator"].cpu())
         self._tree = None  # rebuilt from the loaded model on the next step
-        self._history = [([q.clone() for q in qs], a.clone()) for qs, a in state["history"]]
+        self._history = [([q.clone() for q in qs], self._as_weights(w)) for qs, w in state["history"]]
+
+    def _as_weights(self, w: torch.Tensor) -> torch.Tensor:
+        """A history entry's transition weights; a checkpoint from before they were stored holds the chosen actions."""
+        return w.clone() if w.is_floating_point() else _one_hot_actions(w, self.model.num_controls, self.model.dtype)
 
     def _apply(self, fn, recurse=True):
         self._tree = None  # the policy tree and one-hot actions are rebuilt from the moved model on the next step
@@ -256,7 +264,15 @@ class DiscreteAgent(nn.Module):
         self._put(q_pi=r.q_pi, G=r.evaluation.G, action=action)
         self.t += 1
         if self.settings.learn_D:
-            self._history.append(([q.clone() for q in r.qs], action.clone()))
+            self._history.append(([q.clone() for q in r.qs], self._transition_weights(r, action)))
+
+    def _transition_weights(self, r: StepResult, action: torch.Tensor) -> torch.Tensor:
+        """``(B, ΣU_f)``: per factor the weight of each ``B_u`` in the transition from this step's state to the next
+        prior: the action marginals under ``next_prior="policies"`` (``Σ_π q(π) B_{π,f} = Σ_u p(u_f) B_{f,u}``), the
+        chosen action (one-hot) under ``"action"``. The smoothing of ``D``'s evidence runs backwards through them."""
+        if self.settings.next_prior == "policies":
+            return torch.cat(r.marginals, -1)
+        return _one_hot_actions(action, self.model.num_controls, r.q_pi.dtype)
 
     # ------------------------------------------------------------------ trials and learning
     def _start_trials(self, new: torch.Tensor) -> None:
@@ -271,12 +287,19 @@ class DiscreteAgent(nn.Module):
         self._put(prior_states=torch.where(new.unsqueeze(-1), D, self.prior_states))
 
     def end_trial(self) -> None:
-        """Learn ``D`` from the first state of the trial just ended, smoothed over the trial; forget the trial."""
+        """Learn ``D`` from the first state of the trial just ended, smoothed over the trial; forget the trial.
+
+        ``pD_f ← pD_f + η_D q(s_1^f | o_{1:T})``: the filtered posteriors of the trial are smoothed backwards
+        through the transitions that made each next prior (the chosen action's ``B_u``, or with
+        ``next_prior="policies"`` the policy average ``Σ_u p(u) B_u``), so the smoother inverts the same
+        forward model as the filter. Nothing happens without ``learn_D`` or before a first step.
+        """
         if self.settings.learn_D and self._history:
             first = []
+            weights = [w.split(self.model.num_controls, -1) for _, w in self._history[:-1]]
             for f, bt in enumerate(self.model._B_T):
                 filtered = [qs[f] for qs, _ in self._history]
-                mats = [_taken(bt, a[:, f]) for _, a in self._history[:-1]]
+                mats = [_mixed(bt, w[f]) for w in weights]
                 first.append(smooth(filtered, mats)[0])
             pD = prior_counts(self.model.pD, first, self.settings.lr_D)
             self.model.set_D([dirichlet_mean(p) for p in pD], pD)
@@ -304,9 +327,16 @@ class DiscreteAgent(nn.Module):
         }
 
 
-def _taken(bt: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Transition matrices ``(B, S, S)`` of the actions ``u (B,)`` from ``bt (B_m, U, S, S)``."""
-    return bt[0][u] if bt.shape[0] == 1 else bt[torch.arange(u.shape[0], device=u.device), u]
+def _mixed(bt: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """Transition matrices ``Σ_u w_u B_u`` ``(B, S, S)`` from ``bt (B_m, U, S, S)`` and weights ``(B, U)``
+    (one-hot weights pick the chosen action's ``B_u`` exactly)."""
+    return (weights[:, :, None, None] * bt).sum(1)
+
+
+def _one_hot_actions(action: torch.Tensor, num_controls: Sequence[int], dtype: torch.dtype) -> torch.Tensor:
+    """The chosen actions ``(B, F)`` as concatenated one-hot weights ``(B, ΣU_f)``."""
+    hot = [torch.nn.functional.one_hot(action[:, f].long(), u) for f, u in enumerate(num_controls)]
+    return torch.cat(hot, -1).to(dtype)
 
 
 def _outcome_distribution(e: torch.Tensor | None, predicted: torch.Tensor) -> torch.Tensor | None:
@@ -331,6 +361,10 @@ def _check_compatible(model: DiscreteModel, policies: Policies, modalities, sett
         raise ValueError(f"inference must be one of {INFERENCE_MODES}, got {settings.inference!r}")
     if settings.next_prior not in NEXT_PRIORS:
         raise ValueError(f"next_prior must be one of {NEXT_PRIORS}, got {settings.next_prior!r}")
+    for field in ("lr_A", "lr_D"):
+        lr = getattr(settings, field)
+        if isinstance(lr, bool) or not isinstance(lr, numbers.Real) or not lr >= 0 or lr == float("inf"):
+            raise ValueError(f"{field} must be a finite number >= 0 (the weight of one step's Dirichlet counts), got {lr!r}")
     if settings.learn_A and model.pA is None:
         raise ValueError("learn_A needs a model built with pA (Dirichlet counts over A)")
     if settings.learn_D and model.pD is None:

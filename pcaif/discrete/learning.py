@@ -5,6 +5,18 @@ r"""Learning ``A`` and ``D`` by Dirichlet counts, and the smoothing that gives `
 at the end of a trial, with the first state smoothed over the trial (forward filtering, backward
 smoothing; exact for one factor, factor-wise under mean field). The model then uses the Dirichlet means
 ``A = pA / Σ_o pA`` and ``D = pD / Σ pD``.
+
+**Why the soft outcome is** ``σ(ln A s + l)``. With ``q(A_m) = Dir(pA_m)`` and prior ``Dir(pA⁰_m)``, ``A`` enters the
+free energy (``eq:disc_fe``) only through ``KL[Dir(pA) ‖ Dir(pA⁰)] − Σ_τ o_τ · E_q[ln A] s_τ``; the Dirichlet is
+conjugate to the categorical, so the stationary point is ``pA = pA⁰ + Σ_τ o_τ ⊗ s_τ`` whatever ``o_τ`` is, a
+one-hot outcome or a distribution (pymdp's ``update_obs_likelihood_dirichlet`` with ``categorical_obs``). For
+a modality seen through log evidence ``l`` (a hybrid level's cause, ``eq:log_ev``) the outcome the model is
+given is the paper's ``v_τ = σ(ln A s_τ + l_τ)`` (``eq:disc_fe`` is written in ``v_τ``): the posterior over the
+outcome from the prior ``s_τ`` the step ran under and the evidence, i.e. the outcome marginal of the exact
+``p(o, s | l) ∝ s_τ(s) A_{os} e^{l_o}``. The normalised likelihood ``σ(l)`` is that posterior under a flat
+``A s_τ``. The counts ``v_τ ⊗ q(s_τ)`` are the mean-field (product of marginals) estimate of the joint's
+``p(o, s | l)``; the two agree when the outcome is certain (one-hot, the ordinary discrete case) or the prior
+``s_τ`` is.
 """
 
 from __future__ import annotations

@@ -36,6 +36,27 @@ sets the prior of the window that just ended does, counts it twice when ``A`` is
 
 The first discrete step (``start``) runs before the first continuous step, from ``D`` and the discrete
 outcomes alone; each later one at the end of a period.
+
+**Learning** ``A⁽ⁱ⁾`` **and** ``D`` **from the levels' evidence** (issue 15, item 4). The interface reuses the
+discrete agent's Dirichlet learning (``DiscreteSettings(learn_A=True, lr_A=η_A, learn_D=True, lr_D=η_D)`` on a
+model built with ``pA``/``pD``); nothing is added to the update rule. At the end of period ``τ`` the linked
+modality's outcome is the level's cause posterior, and
+
+.. math:: pA⁽ⁱ⁾ ← pA⁽ⁱ⁾ + η_A\, v⁽ⁱ⁾_τ ⊗ q(s_τ),\qquad v⁽ⁱ⁾_τ = σ(\ln A⁽ⁱ⁾ s_τ + l⁽ⁱ⁾_τ),
+
+with ``A⁽ⁱ⁾`` before the update, the prior ``s_τ`` the period ran under and ``l⁽ⁱ⁾_τ`` accumulated over the
+whole period (the ``v`` every window of the level would reach with all of it). Why ``v`` and not the
+normalised likelihood ``σ(l)``: ``A`` enters the free energy (``eq:disc_fe``) only as ``−Σ_τ v_τ · E_q[\ln A]
+s_τ`` beside ``KL[q(A) ‖ p(A)]``, and the Dirichlet is conjugate to the categorical, so ``q(A) = Dir(pA⁰ +
+Σ_τ v_τ ⊗ s_τ)``: the outcome is the ``v_τ`` the paper hands the discrete model (the exact posterior of the
+cause from ``s_τ`` and ``l_τ``); ``σ(l)`` would be that posterior under a flat ``A s_τ``. (The product
+``v ⊗ q(s)`` is the mean-field estimate of the joint ``p(v, s | l, o)``; it is exact when ``v`` or ``s_τ`` is
+certain; see :mod:`pcaif.discrete.learning`.) The discrete outcomes (touch) are learned as one-hot counts
+at every discrete step, the linked ones from the second step on (the first has no evidence yet).
+``D`` learns once a trial: a trial runs from the first discrete step to :meth:`HybridInterface.end_trial`,
+which :meth:`HybridInterface.reset` (and so ``HybridAgent.reset``) calls first;
+``pD ← pD + η_D q(s_1 | o_{1:T})``, the first state smoothed over the trial backwards through the policy
+averages ``Σ_u p(u) B_u`` that made each prior. The learned counts stay across resets.
 """
 
 from __future__ import annotations
@@ -45,7 +66,7 @@ from collections.abc import Callable, Mapping
 import torch
 from torch import nn
 
-from ..discrete import DiscreteAgent, predicted_outcomes
+from ..discrete import NEW_TRIAL, DiscreteAgent, predicted_outcomes
 from .levels import HybridLevels
 
 __all__ = ["HybridInterface"]
@@ -66,7 +87,8 @@ class HybridInterface(nn.Module):
         agent: the discrete agent over the factorised model; it must use
             ``DiscreteSettings(next_prior="policies")`` (the prior ``s_τ = Σ_π q(π) s_{π,τ}``) and should
             use ``inference="exact"`` when a linked ``A⁽ⁱ⁾`` depends on several factors (the mean-field
-            posterior is exact only for single-factor likelihoods).
+            posterior is exact only for single-factor likelihoods). Its ``learn_A``/``learn_D`` settings
+            learn ``A⁽ⁱ⁾`` (and the other modalities' ``A``) and ``D`` from the levels' evidence (module docstring).
         levels: the hybrid levels (for their counts and order).
         links: ``{level name: modality name}``; modality ``m`` has ``O_m = M_i`` outcomes, the intentions.
         period: continuous steps per discrete step.
@@ -115,11 +137,18 @@ class HybridInterface(nn.Module):
 
     # ------------------------------------------------------------------ state
     def reset(self, batch_size: int | None = None) -> None:
-        """The discrete agent back to ``D``, not started, a new period."""
+        """End the trial (:meth:`end_trial`), then the discrete agent back to ``D``, not started, a new period."""
+        self.end_trial()
         self.agent.reset(batch_size)
         self.step_in_period.zero_()
         self.started.zero_()
         self.best_policy = torch.zeros(self.agent.batch_size, dtype=torch.long, device=self.best_policy.device)
+
+    def end_trial(self) -> None:
+        """With the discrete agent's ``learn_D``: ``pD ← pD + η_D q(s_1 | o_{1:T})`` from the trial so far (its
+        first discrete step to now), which is then forgotten; otherwise nothing. ``reset`` calls it; call it
+        to learn from the last trial of a run without starting another."""
+        self.agent.end_trial()
 
     def advance(self) -> bool:
         """Count one continuous step; ``True`` when the period is complete (then call :meth:`step`)."""
@@ -152,6 +181,11 @@ class HybridInterface(nn.Module):
             ValueError: ``observe()`` names an unknown modality or one that a level feeds.
         """
         outcomes = dict(self.observe()) if self.observe is not None else {}
+        if NEW_TRIAL in outcomes:
+            raise ValueError(
+                f"hybrid interface: observe() gave '{NEW_TRIAL}': a trial of a hybrid run ends with interface.end_trial() "
+                "or the agent's reset(), between periods (at a discrete step the evidence still belongs to the old trial)"
+            )
         fed = set(self.links.values())
         unknown = [k for k in outcomes if k not in self.agent.modalities or k in fed]
         if unknown:
