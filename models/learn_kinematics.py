@@ -23,4 +23,4 @@ class LearnKinematicsTask(Task):
     def train(self, out_dir, progress=None):
         if self.training is None:
             self.prepare()
-        return train(self.cfg, out_dir, progress=progress is not False, training=self.training)
+        return train(self.cfg, out_dir, progress=progress, training=self.training)

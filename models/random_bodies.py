@@ -17,6 +17,7 @@ from pcaif import Task
 from pcaif.bodies import ActuatorSettings, BodySettings, IEArmSettings, PostureSettings, build_ie_arm
 from pcaif.config import ConfigError, TaskConfig
 from pcaif.kinematics import chain, tree_forward_kinematics
+from pcaif.progress import bar
 from pcaif.rollout import Callback, rollout
 
 
@@ -88,13 +89,10 @@ class RandomBodiesTask(Task):
     _rows: list[dict] | tuple = ()  #: one row a body done, filled by :meth:`run`
 
     def run(self, out_dir: Path, progress: bool | None = None) -> tuple[dict, list[Path]]:
-        from tqdm.auto import tqdm
-
         cfg, gen = self.cfg, torch.Generator().manual_seed(self.cfg.seed)
         bodies = [random_body(cfg, gen) for _ in range(cfg.bodies)]
-        show = progress if progress is not None else True
         rows = self._rows = []
-        for i, arm in enumerate(tqdm(bodies, desc="bodies", disable=not show, leave=False)):
+        for i, arm in enumerate(bar(bodies, desc="bodies", unit="body", show=progress)):
             dist = reach_body(arm, cfg, cfg.seed * 1000 + i)
             within = (dist < cfg.tolerance).nonzero()
             rows.append({"links": len(arm.body.lengths), "final": float(dist[-1]), "first": int(within[0]) if len(within) else -1})

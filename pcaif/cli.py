@@ -9,11 +9,16 @@ A mistake in what the user gave (a config key or value, a file that is missing o
 task, a run that diverges) is one line on stderr, ``pcaif: error: …`` naming the file, key or row, and exit
 status 2; Ctrl-C is ``pcaif: interrupted`` and 130. ``--debug`` (before or after the command) shows the
 traceback instead. Anything else is a bug of pcaif and shows its traceback.
+
+A loop that runs longer than a couple of seconds (a rollout, training epochs, a planner's iterations) shows a
+bar on stderr, a phase without steps (compiling the update) a status line (:mod:`pcaif.progress`);
+``--no-progress`` shows neither.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import sys
@@ -52,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
         command.add_argument(
             "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override a config key"
         )
-        command.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+        command.add_argument("--no-progress", action="store_true", help="show no progress bars or status lines")
     add_tune_arguments(sub.add_parser("tune", help="search a task's settings with Optuna (the tune extra)"))
     for command in sub.choices.values():  # also after the command; SUPPRESS keeps one given before it
         command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an error")
@@ -79,6 +84,17 @@ def _run(args) -> dict:
     return run_task(args.task, overrides=overrides, out=args.out, gif=args.gif, progress=progress)
 
 
+def _log_above_bars():
+    """Log lines written above the progress bars (through ``tqdm.write``), not through them: the console handler
+    of the root logger (``basicConfig``'s) is swapped for tqdm's while the command runs; nothing without one."""
+    console = [h for h in logging.root.handlers if type(h) is logging.StreamHandler and h.stream in (sys.stdout, sys.stderr)]
+    if not console:
+        return contextlib.nullcontext()
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    return logging_redirect_tqdm()
+
+
 def error_line(err: BaseException) -> str:
     """``err`` as the one line after ``pcaif: error:`` (an OSError as ``FILE: what``, e.g. ``x.pt: No such file or directory``)."""
     if isinstance(err, OSError) and err.filename is not None and err.strerror:
@@ -96,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
             for name, summary in list_tasks().items():
                 print(f"{name:18s} {summary}")
             return 0
-        metrics = _run(args)
+        with _log_above_bars():
+            metrics = _run(args)
     except KeyboardInterrupt:
         if args.debug:
             raise

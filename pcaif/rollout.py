@@ -11,12 +11,11 @@ import torch
 
 from .core.agent import Agent, StepOutput
 from .plants.base import Observation, Plant
+from .progress import bar, showing
 
 __all__ = ["Callback", "GradientRecorder", "Recorder", "RolloutResult", "rollout", "section"]
 
 log = logging.getLogger(__name__)
-#: runs longer than this show a tqdm progress bar unless ``progress`` says otherwise
-PROGRESS_MIN_STEPS = 500
 
 
 class Callback:
@@ -129,7 +128,9 @@ def rollout(
     ``seed`` first (the agent is left as it is, so a checkpointed agent can continue).
 
     Args:
-        progress: show a tqdm bar; ``None`` shows one for runs of at least ``PROGRESS_MIN_STEPS`` steps.
+        progress: a tqdm bar of the steps (:func:`pcaif.progress.bar`): ``None`` shows one once the run has
+            taken :data:`~pcaif.progress.PROGRESS_DELAY_S`, ``True`` from the start, ``False`` none. It also
+            holds for the status lines of what runs inside the steps (an update compiled at its first call).
 
     Returns:
         the number of steps, the wall and compute times and the last step's output.
@@ -137,22 +138,17 @@ def rollout(
     obs = plant.reset(seed) if reset else plant.last_observation
     for cb in callbacks:
         cb.on_start(agent, plant, obs)
-    show = steps >= PROGRESS_MIN_STEPS if progress is None else progress
-    iterator = range(steps)
-    if show:
-        from tqdm.auto import tqdm
-
-        iterator = tqdm(iterator, desc="rollout", unit="step", leave=False)
     out = None
     compute = 0.0
     start = time.perf_counter()
-    for t in iterator:
-        tick = time.perf_counter()
-        out = agent.step(obs)
-        obs, info = plant.step(out.action)
-        compute += time.perf_counter() - tick
-        for cb in callbacks:
-            cb.on_step(t, out, obs, info, agent)
+    with showing(progress):
+        for t in bar(range(steps), desc="rollout", show=progress):
+            tick = time.perf_counter()
+            out = agent.step(obs)
+            obs, info = plant.step(out.action)
+            compute += time.perf_counter() - tick
+            for cb in callbacks:
+                cb.on_step(t, out, obs, info, agent)
     wall = time.perf_counter() - start
     for cb in callbacks:
         cb.on_end()

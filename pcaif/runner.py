@@ -17,6 +17,7 @@ import yaml
 from .config import ConfigError, build_config, config_layers, load_yaml, to_dict
 from .core.errors import DivergenceError
 from .logging import TensorBoardLogger, save_gif
+from .progress import showing
 from .rollout import Callback, Recorder, rollout
 from .tasks import DEFAULT_TASK, UnknownTaskError, get_task
 
@@ -90,6 +91,8 @@ def run_task(
     Args:
         out: the output folder (default ``runs/<task>-<time>``); an existing folder is written into.
         config: a YAML file to use instead of ``configs/<task>.yaml``.
+        progress: bars and status lines of building and running the task (:mod:`pcaif.progress`): ``None``
+            shows them once a loop or phase has run a couple of seconds, ``True`` at once, ``False`` never.
 
     Returns:
         the metrics written to ``metrics.json`` (``status`` ``completed``).
@@ -102,7 +105,7 @@ def run_task(
     cfg = resolve_config(name, overrides, config)
     out_dir = _output_folder(name, out)
     started = time.perf_counter()
-    with default_dtype(cfg.dtype):
+    with default_dtype(cfg.dtype), showing(progress):
         job = get_task(name)(cfg)
         job.prepare()
         run = _RolloutRun(job) if not (job.trains or job.loops) else None  # builds the agent: nothing written yet

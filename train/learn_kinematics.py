@@ -44,6 +44,7 @@ from pcaif import Agent, DataError, Likelihood, Precision
 from pcaif.config import ConfigError, TaskConfig
 from pcaif.hierarchy import PlanarIE, ie_units
 from pcaif.kinematics import chain, tree_forward_kinematics
+from pcaif.progress import bar
 
 log = logging.getLogger(__name__)
 
@@ -434,21 +435,22 @@ def _resume(training: Training, path: Path) -> None:
     training.start_epoch = int(state["epoch"])
 
 
-def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool = True, training: Training | None = None) -> dict:
+def train(cfg: LearnKinematicsConfig, out_dir: Path, progress: bool | None = None, training: Training | None = None) -> dict:
     """Run the training; writes ``tb/`` and ``checkpoint.pt`` under ``out_dir`` and returns the metrics.
 
     Args:
+        progress: a bar of the epochs (:func:`pcaif.progress.bar`): ``None`` once training has run a couple of
+            seconds, ``True`` at once, ``False`` never.
         training: what :func:`prepare` made of ``cfg`` (default: prepared here).
     """
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm.auto import tqdm
 
     t = prepare(cfg) if training is None else training
     n = t.angles.shape[0]
     writer = SummaryWriter(str(out_dir / "tb"))
     history, started = [], time.perf_counter()
     try:
-        for epoch in tqdm(range(t.start_epoch, cfg.epochs), desc="learn_kinematics", disable=not progress, leave=False):
+        for epoch in bar(range(t.start_epoch, cfg.epochs), desc="learn_kinematics", unit="epoch", show=progress):
             free_energy = run_epoch(t.agent, t.ie, t.optimizer, t.angles, t.positions, t.batch, cfg, t.generator)
             t.epoch, t.steps = epoch + 1, t.steps + n // t.batch
             record = evaluate(t.ie, t.angles, t.positions, t.heldout, t.scale, t.observed)

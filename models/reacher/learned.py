@@ -25,6 +25,7 @@ from typing import Any
 import torch
 
 from pcaif.core.angles import unwrap_angles
+from pcaif.progress import bar
 from pcaif.runner import resolve_config
 from train.learn_kinematics import build_model, build_optimizer, evaluate, model_units, run_epoch, save_npz
 
@@ -75,7 +76,7 @@ def collect_random_actions(
     obs, rows = plant.last_observation, []
     try:
         angles = unwrap_angles(obs["joint_cos"], obs["joint_sin"])
-        for t in range(steps // num_envs):
+        for t in bar(range(steps // num_envs), desc="collecting random actions", unit="step"):
             if t % hold == 0:
                 action = 2 * torch.rand(num_envs, 2, generator=generator) - 1  # (B, 2)
             obs, info = plant.step(action)
@@ -140,7 +141,8 @@ def learn_lengths(
     batch = min(cfg.minibatch, angles.shape[0])
     agent, ie = build_model(cfg, angles.shape[1], batch, observed)
     optimizer, generator = build_optimizer(agent, ie, cfg), torch.Generator().manual_seed(cfg.seed)
-    free_energy = [run_epoch(agent, ie, optimizer, angles, positions, batch, cfg, generator) for _ in range(cfg.epochs)]
+    epochs = bar(range(cfg.epochs), desc="learning the lengths", unit="epoch")
+    free_energy = [run_epoch(agent, ie, optimizer, angles, positions, batch, cfg, generator) for _ in epochs]
     record = evaluate(ie, angles, positions, None, scale, observed)
     lengths = torch.tensor(record["lengths"], dtype=torch.float64)
     truth = torch.tensor(reacher_lengths() if true_lengths is None else list(true_lengths), dtype=torch.float64)

@@ -10,6 +10,7 @@ import torch
 from torch import nn
 from torch.fx.experimental.proxy_tensor import make_fx
 
+from ..progress import phase
 from .unit import flatten_beliefs, unflatten_beliefs
 from .update import Update, finite_flags, flat_arguments
 
@@ -70,6 +71,9 @@ class CompiledUpdate:
     beliefs, inputs, parameters (an optimiser's step, ``load_state_dict``) and buffers are read at every
     call. After any other change of a Python setting, build a new ``CompiledUpdate``.
 
+    A trace that takes :data:`~pcaif.progress.PROGRESS_DELAY_S` or longer logs a status line
+    (:func:`pcaif.progress.phase`: ``compiling the update… done in 12.3 s``), unless progress is off.
+
     No Python reads a value inside the graph: whether the arguments and the new beliefs and action are
     finite (:func:`~pcaif.core.update.finite_flags`) is one more output of it (:meth:`checked`).
 
@@ -107,7 +111,9 @@ class CompiledUpdate:
                 else:
                     graph.state_seen = state
         if graph is None:
-            graph = self._trace(action, structure, input_keys, flat, static)
+            what = "compiling the update" if self.inductor else "tracing the update"
+            with phase(what if not self.graphs else f"{what} (graph {len(self.graphs) + 1})"):
+                graph = self._trace(action, structure, input_keys, flat, static)
             self.graphs[key] = graph
             state = [d[n] for d, n in graph.state]
         out = graph.fn(*[flat[i] for i in graph.call_index], *state)

@@ -35,6 +35,7 @@ import torch
 from torch import nn
 
 from ..kinematics.planar import closest_points_on_segments
+from ..progress import bar, phase
 from .constraints import link_obstacle_distances
 from .ie import PlanarIE
 
@@ -208,9 +209,10 @@ class PosturePlanner:
         clear = energy.masked_fill(contact, float("inf"))
         return torch.where(contact.all(0), energy.argmin(0), clear.argmin(0))
 
-    def descend(self, params: torch.Tensor, energy) -> None:
+    def descend(self, params: torch.Tensor, energy, progress=None) -> None:
         """``iters`` Adam steps on ``energy(params).sum()`` (each batch element's energy is its own), with a
-        learning rate that decays linearly to zero, each followed by a projection into the joint limits."""
+        learning rate that decays linearly to zero, each followed by a projection into the joint limits;
+        ``progress``, a tqdm bar, is advanced by one a step."""
         optimizer = torch.optim.Adam([params], lr=self.lr)
         for i in range(self.iters):
             optimizer.param_groups[0]["lr"] = self.lr * (1 - i / self.iters)  # decays to 0: a converged path
@@ -220,6 +222,26 @@ class PosturePlanner:
             if self.limits is not None:
                 with torch.no_grad():
                     params.copy_(torch.maximum(torch.minimum(params, self.limits[1].to(params)), self.limits[0].to(params)))
+            if progress is not None:
+                progress.update()
+
+    def _descend_paths(self, start, target, obstacles, progress) -> tuple[torch.Tensor, ...]:
+        """The two descents of :meth:`__call__`: the start ``(R · B, 1, L)`` and the rest of every restart's path
+        ``(R · B, K, L)``, and the targets and obstacles repeated for the restarts."""
+        start, target, obstacles = (t.detach() for t in (start, target, obstacles))
+        targets, obs = target.repeat(self.restarts, 1), obstacles.repeat(self.restarts, 1, 1)
+        bends = self.bends(start)  # (R · B, L)
+        # 1. the final posture alone (inverse kinematics with the obstacles and limits), from the start
+        #    posture moved by each restart's bend, so that the restarts explore several final postures
+        final = (start.repeat(self.restarts, 1) + bends).requires_grad_(True)
+        self.descend(final, lambda th: self.energy(self.terms(th.unsqueeze(1), targets, obs)), progress)
+        # 2. the whole path, from the straight line to that posture bent at its middle
+        s = torch.linspace(0, 1, self.waypoints + 1, dtype=start.dtype, device=start.device)[:, None]
+        fixed = start.repeat(self.restarts, 1).unsqueeze(1)
+        free = fixed + s[1:] * (final.detach().unsqueeze(1) - fixed) + torch.sin(torch.pi * s[1:]) * bends.unsqueeze(1)
+        free.requires_grad_(True)
+        self.descend(free, lambda th: self.energy(self.terms(torch.cat([fixed, th], 1), targets, obs)), progress)
+        return fixed, free, targets, obs
 
     @torch.enable_grad()
     def __call__(self, start: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> PosturePlan:
@@ -237,19 +259,11 @@ class PosturePlanner:
             )
         if obstacles.shape[1] != len(self.radii):
             raise ValueError(f"posture planner: {obstacles.shape[1]} obstacles but {len(self.radii)} radii")
-        start, target, obstacles = (t.detach() for t in (start, target, obstacles))
-        targets, obs = target.repeat(self.restarts, 1), obstacles.repeat(self.restarts, 1, 1)
-        bends = self.bends(start)  # (R · B, L)
-        # 1. the final posture alone (inverse kinematics with the obstacles and limits), from the start
-        #    posture moved by each restart's bend, so that the restarts explore several final postures
-        final = (start.repeat(self.restarts, 1) + bends).requires_grad_(True)
-        self.descend(final, lambda th: self.energy(self.terms(th.unsqueeze(1), targets, obs)))
-        # 2. the whole path, from the straight line to that posture bent at its middle
-        s = torch.linspace(0, 1, self.waypoints + 1, dtype=start.dtype, device=start.device)[:, None]
-        fixed = start.repeat(self.restarts, 1).unsqueeze(1)
-        free = fixed + s[1:] * (final.detach().unsqueeze(1) - fixed) + torch.sin(torch.pi * s[1:]) * bends.unsqueeze(1)
-        free.requires_grad_(True)
-        self.descend(free, lambda th: self.energy(self.terms(torch.cat([fixed, th], 1), targets, obs)))
+        what = (
+            f"planning a path of postures ({b} scene{'s' if b > 1 else ''}, {self.restarts} restarts, {self.waypoints} waypoints)"
+        )
+        with phase(what), bar(desc="planning", total=2 * self.iters, unit="iter") as steps:
+            fixed, free, targets, obs = self._descend_paths(start, target, obstacles, steps)
         with torch.no_grad():
             paths = torch.cat([fixed, free], 1)
             terms = self.terms(paths, targets, obs, samples=4 * self.samples)  # checked four times as finely
