@@ -15,8 +15,9 @@ import torch
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def write_results(name: str, rows: list[dict]) -> Path:
-    """Write ``rows`` to ``results/<name>.json`` with the command line, machine, torch version and date."""
+def write_results(name: str, rows: list[dict], **extra) -> Path:
+    """Write ``rows`` to ``results/<name>.json`` with the command line, machine, torch version and date (and
+    ``extra`` fields, e.g. the machine's load, before the rows)."""
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / f"{name}.json"
     record = {
@@ -25,6 +26,7 @@ def write_results(name: str, rows: list[dict]) -> Path:
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
         "date": time.strftime("%Y-%m-%d"),
+        **extra,
         "rows": rows,
     }
     path.write_text(json.dumps(record, indent=1))

@@ -1,4 +1,4 @@
-"""Smoke runs of ``benchmarks/soak.py`` and ``benchmarks/settings_count.py`` with tiny arguments, into a temporary folder."""
+"""Smoke runs of ``benchmarks/soak.py``, ``benchmarks/settings_count.py`` and ``benchmarks/run_times.py`` with tiny arguments, into a temporary folder."""
 
 from __future__ import annotations
 
@@ -71,3 +71,12 @@ def test_settings_count_writes_a_row_per_task(bench, tmp_path):
         node = tree
         for part in key.split("."):
             node = node[part]
+
+
+def test_run_times_writes_a_row_per_task_with_the_load(bench, tmp_path):
+    assert bench("run_times").main(["--tasks", "reach", "--note", "a test"]) == 0
+    record = json.loads((tmp_path / "run_times.json").read_text())
+    assert record["note"] == "a test" and "load average" in record["uptime_before"] + record["uptime_after"]
+    (row,) = record["rows"]
+    assert row["task"] == "reach" and row["steps"] == resolve_config("reach").steps and "error" not in row
+    assert 0 < row["wall_s"] <= row["command_s"] and len(row["load_before"]) == len(row["load_after"]) == 3

@@ -1,0 +1,66 @@
+"""How long each task takes as configured: ``pcaif run <task> --no-progress``, one task at a time.
+
+    python benchmarks/run_times.py                  # every task, into results/run_times.json
+    python benchmarks/run_times.py --tasks reach tmaze --note "shared with two test runs"
+
+For each task: ``command_s``, the whole command as a user waits for it (start-up and imports included), and from
+its ``metrics.json`` ``wall_s`` (config to metrics: building, planning, compiling, running, plotting), ``steps``
+and ``ms_per_step``. The load average (``os.getloadavg``) is recorded before and after each run: on a shared
+machine the figures grow with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from _results import write_results
+
+PCAIF = Path(sys.executable).with_name("pcaif")  #: the venv's command, as the README runs it
+
+
+def uptime() -> str:
+    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def time_task(task: str) -> dict:
+    """Run ``task`` as configured in a fresh process; its times, its figures' step count and the load around it."""
+    with tempfile.TemporaryDirectory() as out:
+        before, started = load(), time.perf_counter()
+        done = subprocess.run([str(PCAIF), "run", task, "--no-progress", "--out", out], capture_output=True, text=True)
+        command_s = time.perf_counter() - started
+        row = {"task": task, "command_s": round(command_s, 1), "load_before": before, "load_after": load()}
+        if done.returncode != 0:
+            return row | {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"}
+        metrics = json.loads((Path(out) / "metrics.json").read_text())
+    row |= {k: metrics[k] for k in ("steps", "batch_size") if k in metrics}
+    return row | {"wall_s": round(metrics["wall_s"], 1), "ms_per_step": round(metrics.get("ms_per_step", float("nan")), 2)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="*", help="only these tasks (default: every task)")
+    parser.add_argument("--note", default="", help="what else ran on the machine, kept with the figures")
+    args = parser.parse_args(argv)
+    from pcaif.tasks import list_tasks
+
+    rows, uptime_before = [], uptime()
+    for task in args.tasks or list(list_tasks()):
+        rows.append(time_task(task))
+        print(json.dumps(rows[-1]), flush=True)
+    write_results("run_times", rows, uptime_before=uptime_before, uptime_after=uptime(), note=args.note)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
