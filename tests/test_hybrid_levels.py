@@ -343,3 +343,35 @@ def test_a_bad_prior_changes_nothing():
         levels.set_prior("z", torch.tensor([0.5, 0.5]))
     levels.set_prior("a", torch.tensor([[0.25, 0.75], [1.0, 0.0]]))
     assert_close(levels.log_prior[1, 0], torch.tensor([0.0, -math.inf]), EXACT)
+
+
+def test_a_capped_level_is_the_conjugate_evidence_of_its_capped_priors():
+    """``max_speed`` caps each ``f_m = W_m x + b_m − x`` at ``‖f_m‖ ≤ s`` over the level's entries, in the unit's
+    dynamics and in the evidence alike; an uncapped level of the same unit is unchanged, bit for bit."""
+    far = posture_intentions(torch.tensor([[3.0, -4.0], [0.3, 0.4], [NAN, NAN]]), gain=1.0)  # ‖f_0‖ ≈ 5 at x ≈ 0
+    specs = [
+        HybridLevel("capped", "u", far, window=1, posterior_precision=2.2, entries=slice(0, 2), max_speed=1.0),
+        HybridLevel("free", "u", copy.deepcopy(far), window=1, posterior_precision=2.2, entries=slice(2, 4)),
+    ]
+    levels = HybridLevels(specs, {"u": (4,)}, batch_size=3)
+    unit = Unit("u", (4,), dynamics=levels.dynamics("u"), dynamics_precision=Precision(1.5), batch_size=3)
+    g = torch.Generator().manual_seed(7)
+    x = 0.2 * torch.randn(3, 4, generator=g)
+    probs = torch.softmax(torch.randn(3, 2, 3, generator=g), -1)
+    levels.probs = probs
+    f = torch.stack([far.attractors(x[:, k : k + 2]) for k in (0, 2)], 1)  # (B, Lv, M, 2): each level's own entries, uncapped
+    capped = f[:, 0] / (f[:, 0].norm(dim=-1, keepdim=True) / 1.0).clamp_min(1.0)
+    assert (f[:, 0, 0].norm(dim=-1) > 4).all() and (f[:, 0, 1].norm(dim=-1) < 1).all()  # one capped, one not
+    assert_close(capped[:, 0].norm(dim=-1), torch.ones(3), EXACT)
+    priors = torch.stack([capped, f[:, 1]], 1)
+    eta = (probs.unsqueeze(-1) * priors).sum(2)  # (B, Lv, 2)
+    assert_close(unit.dynamics(x, None).view(3, 2, 2), eta, EXACT)
+    lam, y = 0.7, torch.randn(3, 2, 2, generator=g)  # pseudo-data of precision Λ: P = Πₓ + Λ = 2.2
+    mu = torch.zeros(3, 2, 4)
+    mu[:, 0], mu[:, 1] = x, ((1.5 * eta + lam * y) / (1.5 + lam)).reshape(3, 4)
+    evidence = levels.log_evidence({"u": unit}, {"u": (mu, None)}, probs)
+    for i in range(2):
+        want = conjugate_evidence(y[:, i], eta[:, i], priors[:, i], torch.tensor(1.5), torch.tensor(lam), torch.tensor(1.5))
+        assert_close(evidence[:, i], want, EXACT, msg=levels.names[i])
+    with pytest.raises(ValueError, match="hybrid level 'a': max_speed must be finite and > 0"):
+        HybridLevels([spec(max_speed=0.0)], {"u": (3,)})

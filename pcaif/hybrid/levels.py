@@ -58,6 +58,9 @@ class HybridLevel:
             ``None`` is the whole state.
         prior: the initial ``H`` ``(M,)``; ``None`` is uniform.
         reduced_precisions: ``Π_{x,m}`` broadcastable to ``(M, n)``; ``None`` is the unit's ``Π_x``.
+        max_speed: ``s``: each reduced prior is capped, ``f_m ← f_m / max(1, ‖f_m‖ / s)`` (the norm over the
+            level's entries), so that a far target pulls as hard as one at ``‖f_m‖ = s`` and a high gain stays
+            safe from afar (as :class:`~pcaif.hierarchy.ExtrinsicAttractor`'s ``max_speed``); ``None``: linear.
     """
 
     name: str
@@ -68,6 +71,7 @@ class HybridLevel:
     entries: Any = None
     prior: torch.Tensor | None = None
     reduced_precisions: float | torch.Tensor | None = None
+    max_speed: float | None = None
 
 
 def level_entries(state_shape: Sequence[int], entries: Any) -> torch.Tensor:
@@ -183,6 +187,7 @@ class HybridLevels(ResizableBuffers):
         posterior = torch.ones(count, n, dtype=dtype)
         reduced, has_reduced = torch.ones(count, m, n, dtype=dtype), torch.zeros(count, dtype=torch.bool)
         log_prior = torch.full((count, m), -math.inf, dtype=dtype)
+        speed = torch.full((count,), math.inf, dtype=dtype)
         for i, lv in enumerate(levels):
             k, size = self.counts[i], self.sizes[i]
             w, b = lv.intentions.weights.detach(), lv.intentions.biases.detach()
@@ -194,12 +199,15 @@ class HybridLevels(ResizableBuffers):
                 reduced[i, :k, :size] = self._positive(lv, "reduced_precisions", lv.reduced_precisions, (k, size))
                 has_reduced[i] = True
             log_prior[i, :k] = self._prior(lv, k)
+            if lv.max_speed is not None:
+                speed[i] = self._positive(lv, "max_speed", lv.max_speed, ())
         self.register_buffer("weights", weights)
         self.register_buffer("biases", biases)
         self.register_buffer("posterior_precision", posterior)
         self.register_buffer("reduced_precision", reduced)
         self.register_buffer("has_reduced", has_reduced)
         self.register_buffer("base_log_prior", log_prior)
+        self.register_buffer("max_speed", speed)  # (Lv,), inf: no cap
         self.register_buffer("intention_mask", torch.arange(m) < torch.tensor(self.counts).unsqueeze(1))  # (Lv, M)
 
     @staticmethod
@@ -343,9 +351,10 @@ class HybridLevels(ResizableBuffers):
         return torch.where(self.entry_mask, pi, torch.ones_like(pi))
 
     def attractors(self, x: torch.Tensor) -> torch.Tensor:
-        """``f⁽ⁱ⁾_m(x) = W⁽ⁱ⁾_m x + b⁽ⁱ⁾_m − x`` for all levels at once: ``x (B, Lv, n)`` → ``(B, Lv, M, n)``, 0 on padding."""
+        """``f⁽ⁱ⁾_m(x) = W⁽ⁱ⁾_m x + b⁽ⁱ⁾_m − x`` for all levels at once: ``x (B, Lv, n)`` → ``(B, Lv, M, n)``, 0 on
+        padding, capped at each level's ``max_speed``."""
         f = torch.einsum("lmij,blj->blmi", self.weights.to(x), x) + self.biases.to(x) - x.unsqueeze(2)
-        return f * self.entry_mask.unsqueeze(1).to(f)
+        return _cap(f * self.entry_mask.unsqueeze(1).to(f), self.max_speed.to(f))
 
     def log_evidence(
         self, units: Mapping[str, Unit], beliefs: Beliefs | None = None, probs: torch.Tensor | None = None
@@ -446,12 +455,18 @@ class LevelDynamics(nn.Module):
         flat = x.reshape(x.shape[0], -1)  # (B, n_u)
         xl = flat[:, local]  # (B, Lu, n)
         f = torch.einsum("lmij,blj->blmi", lv.weights[ids].to(x), xl) + lv.biases[ids].to(x) - xl.unsqueeze(2)
+        f = _cap(f, lv.max_speed[ids].to(x))  # padded entries are 0 and stay 0
         eta = torch.einsum("blm,blmi->bli", lv.probs[:, ids].to(x), f)  # (B, Lu, n)
         out = torch.zeros_like(flat).index_add(1, local[mask], eta[:, mask])
         return out.reshape(x.shape)
 
     def extra_repr(self) -> str:
         return f"unit={self.unit!r}, levels={[self.levels.names[i] for i in self.level_ids.tolist()]}"
+
+
+def _cap(f: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
+    """``f / max(1, ‖f‖ / s)`` for ``f (B, Lv, M, n)`` and ``s (Lv,)`` (``inf``: ``f`` itself, bit for bit)."""
+    return f / (f.norm(dim=-1, keepdim=True) / speed[:, None, None]).clamp_min(1.0)
 
 
 def _is_levels_dynamics(dynamics, levels: HybridLevels) -> bool:

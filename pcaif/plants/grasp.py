@@ -94,12 +94,12 @@ class GraspWorld(PlantWrapper):
     def reset(self, seed: int | None = None) -> Observation:
         self.plant.reset(seed)
         self._clear()
-        return self._observe()[0]
+        return self.observe()[0]
 
     def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
         _, info = self.plant.step(action)
         self._grasp(info["ends"][:, self.hand_link])
-        return self._observe()
+        return self.observe()
 
     def _grasp(self, hand: torch.Tensor) -> None:
         """Update what is held from the new closure and the hand point ``(B, 2)``; move the held objects to the hand."""
@@ -121,9 +121,9 @@ class GraspWorld(PlantWrapper):
         objects.position = torch.where(carried.unsqueeze(-1), hand.unsqueeze(1).to(objects.position), objects.position)
         self.closure = closure
 
-    def _observe(self) -> tuple[Observation, Observation]:
-        """The plant's observations of the current state (observed again after the grasp moved the held objects;
-        the noise of the plant's own observation in its ``step`` is drawn and discarded), with the grasp's keys."""
+    def observe(self) -> tuple[Observation, Observation]:
+        """Observations and ground truth of the current state, with the grasp's keys (in :meth:`step`, observed again
+        after the grasp moved the held objects: the noise of the plant's own observation is drawn and discarded)."""
         obs, info = self.plant.observe()
         extra = {
             "grip": self.closure.unsqueeze(-1),
