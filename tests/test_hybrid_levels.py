@@ -366,6 +366,8 @@ def test_a_capped_level_is_the_conjugate_evidence_of_its_capped_priors():
     priors = torch.stack([capped, f[:, 1]], 1)
     eta = (probs.unsqueeze(-1) * priors).sum(2)  # (B, Lv, 2)
     assert_close(unit.dynamics(x, None).view(3, 2, 2), eta, EXACT)
+    hessian = torch.autograd.functional.hessian(lambda z: unit.dynamics(z, None).square().sum(), x)
+    assert torch.isfinite(hessian).all()  # also where a prior is 0 (stay): an implicit integrator takes it
     lam, y = 0.7, torch.randn(3, 2, 2, generator=g)  # pseudo-data of precision Λ: P = Πₓ + Λ = 2.2
     mu = torch.zeros(3, 2, 4)
     mu[:, 0], mu[:, 1] = x, ((1.5 * eta + lam * y) / (1.5 + lam)).reshape(3, 4)

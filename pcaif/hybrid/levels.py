@@ -465,8 +465,14 @@ class LevelDynamics(nn.Module):
 
 
 def _cap(f: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
-    """``f / max(1, ‖f‖ / s)`` for ``f (B, Lv, M, n)`` and ``s (Lv,)`` (``inf``: ``f`` itself, bit for bit)."""
-    return f / (f.norm(dim=-1, keepdim=True) / speed[:, None, None]).clamp_min(1.0)
+    """``f / max(1, ‖f‖ / s)`` for ``f (B, Lv, M, n)`` and ``s (Lv,)`` (``inf``: ``f`` itself, bit for bit).
+
+    Written with ``‖f‖²`` and selections, so that every derivative is finite where ``f = 0`` (the norm's second
+    derivative is not, and an implicit integrator takes the Hessian)."""
+    square, limit = f.square().sum(-1, keepdim=True), speed[:, None, None].square()
+    over = square > limit
+    ratio = torch.where(over, limit / torch.where(over, square, 1.0), 1.0)  # finite on both branches (s may be inf)
+    return f * ratio.sqrt()
 
 
 def _is_levels_dynamics(dynamics, levels: HybridLevels) -> bool:
