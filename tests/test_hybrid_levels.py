@@ -16,6 +16,7 @@ The batched call and the oracles differ only by rounding (``EXACT``, 1e-10, floa
 from __future__ import annotations
 
 import copy
+import dataclasses
 import io
 import math
 
@@ -377,3 +378,29 @@ def test_a_capped_level_is_the_conjugate_evidence_of_its_capped_priors():
         assert_close(evidence[:, i], want, EXACT, msg=levels.names[i])
     with pytest.raises(ValueError, match="hybrid level 'a': max_speed must be finite and > 0"):
         HybridLevels([spec(max_speed=0.0)], {"u": (3,)})
+
+
+def test_targets_are_read_as_given_by_the_other_entries_priors():
+    """``targets``: the self's prior ``k (x_ball − x_self)`` sends no gradient to ``x_ball``; the values and the
+    gradients to every other entry are those of the same level without targets, and the ball's own prior still
+    reaches its belief."""
+    weights = torch.eye(2).expand(2, 2, 2).clone()
+    weights[1, 0] = torch.tensor([0.4, 0.6])  # i(x)_self = x_self + 0.6 (x_ball − x_self)
+    weights[1, 1] = torch.tensor([0.0, 0.9])  # the ball's own prior: f_ball = −0.1 x_ball
+    follow = Intentions(weights, torch.zeros(2, 2))
+    plain = HybridLevel("a", "u", follow, window=1, posterior_precision=2.0)
+    levels = {t: HybridLevels([dataclasses.replace(plain, targets=t)], {"u": (2,)}, batch_size=3) for t in ((), (1,))}
+    probs = torch.softmax(torch.randn(3, 1, 2, generator=torch.Generator().manual_seed(9)), -1)
+    x = torch.randn(3, 2, generator=torch.Generator().manual_seed(10))
+    out, grads = {}, {}
+    for t, lv in levels.items():
+        lv.probs = probs
+        z = x.clone().requires_grad_(True)
+        out[t] = lv.dynamics("u")(z, None)
+        grads[t] = [torch.autograd.grad(out[t][:, r].sum(), z, retain_graph=True)[0] for r in range(2)]
+    assert torch.equal(out[()], out[(1,)])
+    assert_close(grads[(1,)][0][:, 0], grads[()][0][:, 0], EXACT)  # d f_self / d x_self unchanged
+    assert (grads[(1,)][0][:, 1] == 0).all() and (grads[()][0][:, 1] != 0).all()  # no gradient to the target
+    assert_close(grads[(1,)][1], grads[()][1], EXACT)  # the target's own prior is untouched
+    with pytest.raises(ValueError, match="hybrid level 'a': targets must be distinct positions in its 2 entries"):
+        HybridLevels([dataclasses.replace(plain, targets=(2,))], {"u": (2,)})

@@ -61,6 +61,10 @@ class HybridLevel:
         max_speed: ``s``: each reduced prior is capped, ``f_m ← f_m / max(1, ‖f_m‖ / s)`` (the norm over the
             level's entries), so that a far target pulls as hard as one at ``‖f_m‖ = s`` and a high gain stays
             safe from afar (as :class:`~pcaif.hierarchy.ExtrinsicAttractor`'s ``max_speed``); ``None``: linear.
+        targets: positions (in the level's entry order) that the intentions of the *other* entries read as given:
+            the unit's prior sends no gradient from those entries' reduced priors to the targets' beliefs (as
+            :class:`~pcaif.hierarchy.ExtrinsicAttractor`'s ``detach_target``: the agent does not explain a hand
+            lagging behind a ball by believing the ball nearer the hand). The values, and the evidence, are unchanged.
     """
 
     name: str
@@ -72,6 +76,7 @@ class HybridLevel:
     prior: torch.Tensor | None = None
     reduced_precisions: float | torch.Tensor | None = None
     max_speed: float | None = None
+    targets: Sequence[int] = ()
 
 
 def level_entries(state_shape: Sequence[int], entries: Any) -> torch.Tensor:
@@ -188,6 +193,7 @@ class HybridLevels(ResizableBuffers):
         reduced, has_reduced = torch.ones(count, m, n, dtype=dtype), torch.zeros(count, dtype=torch.bool)
         log_prior = torch.full((count, m), -math.inf, dtype=dtype)
         speed = torch.full((count,), math.inf, dtype=dtype)
+        given = torch.zeros(count, n, n, dtype=dtype)
         for i, lv in enumerate(levels):
             k, size = self.counts[i], self.sizes[i]
             w, b = lv.intentions.weights.detach(), lv.intentions.biases.detach()
@@ -201,6 +207,7 @@ class HybridLevels(ResizableBuffers):
             log_prior[i, :k] = self._prior(lv, k)
             if lv.max_speed is not None:
                 speed[i] = self._positive(lv, "max_speed", lv.max_speed, ())
+            given[i, :size, :size] = self._given(lv, size)
         self.register_buffer("weights", weights)
         self.register_buffer("biases", biases)
         self.register_buffer("posterior_precision", posterior)
@@ -208,6 +215,8 @@ class HybridLevels(ResizableBuffers):
         self.register_buffer("has_reduced", has_reduced)
         self.register_buffer("base_log_prior", log_prior)
         self.register_buffer("max_speed", speed)  # (Lv,), inf: no cap
+        self.register_buffer("given", given)  # (Lv, n, n): 1 where entry r's intention reads target entry c
+        self.has_targets = bool(given.any())
         self.register_buffer("intention_mask", torch.arange(m) < torch.tensor(self.counts).unsqueeze(1))  # (Lv, M)
 
     @staticmethod
@@ -221,6 +230,18 @@ class HybridLevels(ResizableBuffers):
             raise ValueError(
                 f"hybrid level '{level.name}': {field} of shape {tuple(value.shape)} does not broadcast to {shape}"
             ) from None
+
+    @staticmethod
+    def _given(level: HybridLevel, size: int) -> torch.Tensor:
+        """``(n, n)``: 1 at ``[r, c]`` for a target entry ``c`` and an entry ``r`` that is not a target."""
+        targets = list(level.targets)
+        if any(not isinstance(t, int) or not 0 <= t < size for t in targets) or len(set(targets)) != len(targets):
+            raise ValueError(
+                f"hybrid level '{level.name}': targets must be distinct positions in its {size} entries, got {targets}"
+            )
+        column = torch.zeros(size, dtype=torch.get_default_dtype())
+        column[targets] = 1.0
+        return (1.0 - column).unsqueeze(1) * column.unsqueeze(0)
 
     @staticmethod
     def _prior(level: HybridLevel, count: int) -> torch.Tensor:
@@ -454,8 +475,14 @@ class LevelDynamics(nn.Module):
         local, mask = lv.local_index[ids], lv.entry_mask[ids]  # (Lu, n)
         flat = x.reshape(x.shape[0], -1)  # (B, n_u)
         xl = flat[:, local]  # (B, Lu, n)
-        f = torch.einsum("lmij,blj->blmi", lv.weights[ids].to(x), xl) + lv.biases[ids].to(x) - xl.unsqueeze(2)
-        f = _cap(f, lv.max_speed[ids].to(x))  # padded entries are 0 and stay 0
+        weights = lv.weights[ids].to(x)  # (Lu, M, n, n)
+        if lv.has_targets:  # the targets enter the other entries' priors as given
+            given = lv.given[ids].to(x).unsqueeze(1)
+            w_x = torch.einsum("lmij,blj->blmi", weights * (1 - given), xl)
+            w_x = w_x + torch.einsum("lmij,blj->blmi", weights * given, xl.detach())
+        else:
+            w_x = torch.einsum("lmij,blj->blmi", weights, xl)
+        f = _cap(w_x + lv.biases[ids].to(x) - xl.unsqueeze(2), lv.max_speed[ids].to(x))  # padded entries stay 0
         eta = torch.einsum("blm,blmi->bli", lv.probs[:, ids].to(x), f)  # (B, Lu, n)
         out = torch.zeros_like(flat).index_add(1, local[mask], eta[:, mask])
         return out.reshape(x.shape)
