@@ -5,7 +5,8 @@
 
 For each task: ``command_s``, the whole command as a user waits for it (start-up and imports included), and from
 its ``metrics.json`` ``wall_s`` (config to metrics: building, planning, compiling, running, plotting), ``steps``
-and ``ms_per_step``. The load average (``os.getloadavg``) is recorded before and after each run: on a shared
+(a training job's optimiser steps; ``random_bodies``' steps a body, with ``bodies``), ``batch_size`` and
+``ms_per_step`` where the task reports it. The load average (``os.getloadavg``) is recorded before and after each run: on a shared
 machine the figures grow with it.
 """
 
@@ -20,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import yaml
 from _results import write_results
 
 PCAIF = Path(sys.executable).with_name("pcaif")  #: the venv's command, as the README runs it
@@ -43,8 +45,15 @@ def time_task(task: str) -> dict:
         if done.returncode != 0:
             return row | {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"}
         metrics = json.loads((Path(out) / "metrics.json").read_text())
-    row |= {k: metrics[k] for k in ("steps", "batch_size") if k in metrics}
-    return row | {"wall_s": round(metrics["wall_s"], 1), "ms_per_step": round(metrics.get("ms_per_step", float("nan")), 2)}
+        config = yaml.safe_load((Path(out) / "config.yaml").read_text())
+    # a loop task's metrics count bodies (random_bodies: ``steps`` each), a training job's optimiser steps
+    row |= {
+        "steps": metrics.get("steps", config["steps"]),
+        "batch_size": config["batch_size"],
+        "wall_s": round(metrics["wall_s"], 1),
+    }
+    row |= {k: metrics[k] for k in ("bodies", "epochs") if k in metrics}
+    return row | ({"ms_per_step": round(metrics["ms_per_step"], 2)} if "ms_per_step" in metrics else {})
 
 
 def main(argv: list[str] | None = None) -> int:

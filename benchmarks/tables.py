@@ -6,6 +6,7 @@
 
 * ``tasks``: each task's headline figures at seeds 0, 1 and 2 (float32, its default config, from
   ``check_metrics.py``), beside the paper's reference code as measured in the design notes;
+* ``run_times``: how long each task takes as configured (``run_times.py``), with the machine's load;
 * ``bench_affordances``, ``bench_ie``, ``bench_discrete``: what those scripts measured, with their command,
   machine and date.
 """
@@ -111,7 +112,37 @@ def bench_discrete() -> str:
     return "\n".join(lines)
 
 
-TABLES = {"tasks": tasks, "bench_affordances": bench_affordances, "bench_ie": bench_ie, "bench_discrete": bench_discrete}
+def _seconds(value: float) -> str:
+    return f"{value:.0f}" if value >= 10 else f"{value:.1f}"
+
+
+def run_times() -> str:
+    record = _load("run_times")
+    loads = [record[k].rpartition("load average:")[2].strip() for k in ("uptime_before", "uptime_after")]
+    lines = [
+        f"{_source(record)}; load averages (1, 5, 15 min) {loads[0]} at the start and {loads[1]} at the end",
+        "",
+        "| task | steps × batch | run time (s) | of which in the run (`wall_s`) | ms/step | load before (1 min) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in record["rows"]:
+        if "error" in r:
+            lines.append(f"| `{r['task']}` | — | failed: {r['error']} | — | — | {r['load_before'][0]:.1f} |")
+            continue
+        size = f"{r['steps']} × {r['bodies']} bodies" if "bodies" in r else f"{r['steps']} × {r['batch_size']}"
+        ms = f"{r['ms_per_step']:.2f}" if "ms_per_step" in r else "—"
+        cells = [size, _seconds(r["command_s"]), _seconds(r["wall_s"]), ms, f"{r['load_before'][0]:.1f}"]
+        lines.append(f"| `{r['task']}` | {' | '.join(cells)} |")
+    return "\n".join(lines)
+
+
+TABLES = {
+    "tasks": tasks,
+    "run_times": run_times,
+    "bench_affordances": bench_affordances,
+    "bench_ie": bench_ie,
+    "bench_discrete": bench_discrete,
+}
 
 
 def markers(name: str) -> tuple[str, str]:
