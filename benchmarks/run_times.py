@@ -2,6 +2,7 @@
 
     python benchmarks/run_times.py                  # every task, into results/run_times.json
     python benchmarks/run_times.py --tasks reach tmaze --note "shared with two test runs"
+    python benchmarks/run_times.py --tasks pick_and_place --merge   # add a new task, keep the other rows
 
 For each task: ``command_s``, the whole command as a user waits for it (start-up and imports included), and from
 its ``metrics.json`` ``wall_s`` (config to metrics: building, planning, compiling, running, plotting), ``steps``
@@ -21,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import _results
 import yaml
 from _results import write_results
 
@@ -60,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="*", help="only these tasks (default: every task)")
     parser.add_argument("--note", default="", help="what else ran on the machine, kept with the figures")
+    parser.add_argument(
+        "--merge", action="store_true", help="keep the stored rows of the tasks not measured now (each with its own command)"
+    )
     args = parser.parse_args(argv)
     from pcaif.tasks import list_tasks
 
@@ -67,8 +72,21 @@ def main(argv: list[str] | None = None) -> int:
     for task in args.tasks or list(list_tasks()):
         rows.append(time_task(task))
         print(json.dumps(rows[-1]), flush=True)
+    if args.merge:
+        rows = sorted(rows + kept_rows({row["task"] for row in rows}), key=lambda row: row["task"])
     write_results("run_times", rows, uptime_before=uptime_before, uptime_after=uptime(), note=args.note)
     return 0
+
+
+def kept_rows(measured: set[str]) -> list[dict]:
+    """The stored rows of the tasks not in ``measured``, each with the ``command``, ``date`` and ``uptime`` of
+    the run that measured it."""
+    path = _results.RESULTS / "run_times.json"
+    if not path.exists():
+        return []
+    old = json.loads(path.read_text())
+    since = {"command": old["command"], "date": old["date"], "uptime": [old["uptime_before"], old["uptime_after"]]}
+    return [since | row for row in old["rows"] if row["task"] not in measured]
 
 
 if __name__ == "__main__":

@@ -125,14 +125,21 @@ def run_times() -> str:
         "| task | steps × batch | run time (s) | of which in the run (`wall_s`) | ms/step | load before (1 min) |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
+    earlier: list[str] = []  # the commands of rows kept from earlier runs (run_times.py --merge)
     for r in record["rows"]:
+        mark = ""
+        if "command" in r:
+            source = f"`{r['command']}` ({r['date']})"
+            earlier += [source] if source not in earlier else []
+            mark = f" [{earlier.index(source) + 1}]"
         if "error" in r:
-            lines.append(f"| `{r['task']}` | — | failed: {r['error']} | — | — | {r['load_before'][0]:.1f} |")
+            lines.append(f"| `{r['task']}`{mark} | — | failed: {r['error']} | — | — | {r['load_before'][0]:.1f} |")
             continue
         size = f"{r['steps']} × {r['bodies']} bodies" if "bodies" in r else f"{r['steps']} × {r['batch_size']}"
         ms = f"{r['ms_per_step']:.2f}" if "ms_per_step" in r else "—"
         cells = [size, _seconds(r["command_s"]), _seconds(r["wall_s"]), ms, f"{r['load_before'][0]:.1f}"]
-        lines.append(f"| `{r['task']}` | {' | '.join(cells)} |")
+        lines.append(f"| `{r['task']}`{mark} | {' | '.join(cells)} |")
+    lines += [""] * bool(earlier) + [f"[{i}] measured by {source}" for i, source in enumerate(earlier, 1)]
     return "\n".join(lines)
 
 

@@ -193,16 +193,17 @@ def record_task(task: str, overrides: Mapping[str, Any] | None = None):
     """Build ``task`` with ``overrides`` and roll it out for its ``steps`` with a Recorder, writing nothing.
 
     For tests and parameter searches: it runs in the current default dtype (not the config's ``dtype``)
-    and on the plant's device, without TensorBoard, plots or progress bar.
+    and on the plant's device, without TensorBoard, plots, progress bars or status lines.
 
     Returns:
         ``(job, data)``: the task object (for its :meth:`~pcaif.Task.metrics`) and the recorded data.
     """
     cfg = resolve_config(task, overrides)
     job = get_task(task)(cfg)
-    agent, plant = build_job(job)
-    recorder = Recorder()
-    rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder], progress=False)
+    with showing(False):  # nor a planner's status while the agent is built
+        agent, plant = build_job(job)
+        recorder = Recorder()
+        rollout(agent, plant, cfg.steps, seed=cfg.seed, callbacks=[recorder], progress=False)
     return job, recorder.data
 
 

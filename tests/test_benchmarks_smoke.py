@@ -80,3 +80,14 @@ def test_run_times_writes_a_row_per_task_with_the_load(bench, tmp_path):
     (row,) = record["rows"]
     assert row["task"] == "reach" and row["steps"] == resolve_config("reach").steps and "error" not in row
     assert 0 < row["wall_s"] <= row["command_s"] and len(row["load_before"]) == len(row["load_after"]) == 3
+
+
+def test_run_times_merge_keeps_the_other_tasks_rows_with_their_command(bench, tmp_path, monkeypatch):
+    run_times = bench("run_times")
+    monkeypatch.setattr(run_times, "time_task", lambda task: {"task": task, "command_s": 1.0})
+    assert run_times.main(["--tasks", "tmaze", "reach"]) == 0
+    first = json.loads((tmp_path / "run_times.json").read_text())
+    assert run_times.main(["--tasks", "reach", "--merge"]) == 0
+    rows = json.loads((tmp_path / "run_times.json").read_text())["rows"]
+    assert [r["task"] for r in rows] == ["reach", "tmaze"] and "command" not in rows[0]
+    assert rows[1]["command"] == first["command"] and rows[1]["uptime"] == [first["uptime_before"], first["uptime_after"]]
