@@ -129,7 +129,8 @@ def run_times() -> str:
     for r in record["rows"]:
         mark = ""
         if "command" in r:
-            source = f"`{r['command']}` ({r['date']})"
+            start, end = (u.rpartition("load average:")[2].strip() for u in r["uptime"])
+            source = f"`{r['command']}` ({r['date']}; load averages {start} at the start, {end} at the end)"
             earlier += [source] if source not in earlier else []
             mark = f" [{earlier.index(source) + 1}]"
         if "error" in r:
