@@ -121,7 +121,7 @@ class PlanSettings(Settings):
 
     reach_gain: float = 1.5
     reach_speed: float = 0.2
-    grip_gain: float = 1.0
+    grip_gain: float = 2.0
     pi_hand: float = 1.6
     pi_fingers: float = 1.0
     pi_free: float = 0.1

@@ -14,8 +14,8 @@ product of independent factors' ``B`` cannot say:
 Outcomes: the causes of the two hybrid levels, ``reach`` (from ``i``) and ``grip`` (from ``g``), observed as
 their accumulated evidence; ``touch`` (the ball in the hand's grasp radius: ``w`` at the ball, or the ball held),
 ``at_goal`` and ``ball`` (the plant's grasp state), observed as indices. ``C`` prefers the ball held, and placed
-more, and a little the hand at rest (staying, open), which decides only when nothing else does (after placing,
-it keeps the hand off the ball).
+more, and a little the open hand, which decides only when nothing else does (after placing, it keeps the hand
+from closing on the ball again).
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ FREE, HELD, PLACED = range(3)
 SHAPE = (len(INTENTIONS), len(GRIPS), len(PLACES), len(BALL))
 STATES = list(itertools.product(*[range(n) for n in SHAPE]))  #: ``(i, g, w, b)`` of each joint state
 MODALITIES = ("reach", "grip", "touch", "at_goal", "ball")
-OBSERVATION_NOISE = 0.05  #: probability of the wrong outcome of ``touch``, ``at_goal`` and ``ball``
-REST = 0.5  #: ``C`` of the hand staying and of the grip open: a slight preference for rest
+OBSERVATION_NOISE = 0.01  #: probability of the wrong outcome of ``touch``, ``at_goal`` and ``ball``
+REST = 0.5  #: ``C`` of the open grip: a slight preference for the hand at rest
 
 
 def index(i: int, g: int, w: int, b: int) -> int:
@@ -103,9 +103,9 @@ def likelihoods(plan: PlanSettings) -> list[torch.Tensor]:
 
 
 def preferences(plan: PlanSettings) -> list[torch.Tensor]:
-    """``C``: the ball held ``held_preference``, placed ``placed_preference``; ``REST`` for staying and the open grip."""
+    """``C``: the ball held ``held_preference``, placed ``placed_preference``; ``REST`` for the open grip."""
     C = [torch.zeros(a.shape[0]) for a in likelihoods(plan)]
-    C[0][STAY], C[1][OPEN] = REST, REST
+    C[1][OPEN] = REST
     C[-1] = torch.tensor([0.0, plan.held_preference, plan.placed_preference])
     return C
 

@@ -18,6 +18,9 @@ from pcaif.plants import GraspWorld, Observation, PlantWrapper
 from .config import FINGERS, PickAndPlaceConfig
 
 FREE, HELD, PLACED = 0, 1, 2  #: the ball's states (the ``ball`` outcome of the discrete model)
+#: the hand is at the goal within this fraction of ``place_radius``: the ball it lets go of a few steps later, the
+#: arm still moving, lands within ``place_radius``
+AT_GOAL = 0.5
 
 
 def ball_starts(cfg: PickAndPlaceConfig) -> tuple[torch.Tensor, torch.Tensor]:
@@ -41,7 +44,7 @@ def _bounds(cfg: PickAndPlaceConfig) -> tuple[torch.Tensor, torch.Tensor]:
 
 class PickAndPlaceWorld(PlantWrapper):
     """Adds, each ``(B, 1)``: ``goal`` ``(B, 2)``; ``touch`` (1 when the ball is within the grasp radius of the
-    hand); ``at_goal`` (the hand within ``place_radius`` of the goal); ``ball_state`` (``FREE``, ``HELD`` or
+    hand); ``at_goal`` (the hand within ``AT_GOAL · place_radius`` of the goal); ``ball_state`` (``FREE``, ``HELD`` or
     ``PLACED``: at rest within ``place_radius`` of the goal after a release)."""
 
     def __init__(self, plant: GraspWorld, goal: list[float], place_radius: float):
@@ -57,7 +60,7 @@ class PickAndPlaceWorld(PlantWrapper):
         extra = {
             "goal": goal,
             "touch": ((hand - ball).norm(dim=-1, keepdim=True) <= self.plant.radius).to(hand.dtype),
-            "at_goal": ((hand - goal).norm(dim=-1, keepdim=True) <= self.place_radius).to(hand.dtype),
+            "at_goal": ((hand - goal).norm(dim=-1, keepdim=True) <= AT_GOAL * self.place_radius).to(hand.dtype),
             "ball_state": state.to(hand.dtype),
         }
         obs, info = {**obs, **extra}, {**info, **extra}
