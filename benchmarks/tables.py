@@ -41,6 +41,7 @@ ROWS = {
     "dynamic_inference": (["accuracy"], "comparison disabled"),
     "sequence": (["success", "replans"], "2/5 (hybrid pick and place)"),
     "tmaze": (["cue_then_reward_arm_fraction", "reward_rate"], "—"),
+    "pick_and_place": (["placed", "median_steps_to_pick", "median_steps_to_place"], "7/10 picked (seed 0 at 446), none placed"),
 }
 SEEDS = (0, 1, 2)
 

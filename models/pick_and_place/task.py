@@ -86,7 +86,7 @@ class PickAndPlaceTask(Task):
         before = torch.arange(held.shape[0]).unsqueeze(1) < torch.where(picked_at > 0, picked_at - 1, held.shape[0])
         in_reach = first_step(info["ball"].norm(dim=-1) <= self.reach())
         n = held.shape[1]
-        picks = picked_at[picked_at > 0].float()
+        picks, places = picked_at[picked_at > 0].float(), placed_at[placed_at > 0].float()
         out = {
             "seeds": [self.cfg.seed + k for k in range(n)],
             "picked": int((picked_at > 0).sum()),
@@ -95,6 +95,7 @@ class PickAndPlaceTask(Task):
             "steps_to_pick": picked_at.tolist(),
             "steps_to_place": placed_at.tolist(),
             "median_steps_to_pick": float(picks.quantile(0.5)) if len(picks) else -1.0,
+            "median_steps_to_place": float(places.quantile(0.5)) if len(places) else -1.0,
             "drops": drops.tolist(),
             "min_hand_ball_dist": torch.where(before, distance, torch.inf).min(0).values.tolist(),
             "first_in_reach": in_reach.tolist(),
