@@ -34,6 +34,7 @@ from torch.func import jvp
 from ..core.precision import Precision
 from ..core.unit import Prior, Unit
 from ..kinematics.tree import BodySpec
+from .tools import rototranslate
 
 __all__ = ["PlanarIE", "EXTRINSIC_DIM", "IELink", "ie_units", "angle_features", "rototranslation_weights"]
 
@@ -106,11 +107,7 @@ class PlanarIE(nn.Module):
         """``T(θ, l)ᵀ x_parent`` for every link, without building the matrices: ``(…, L)``, ``(…, L, 4)`` → ``(…, L, 4)``."""
         if self.weights is not None:
             return torch.einsum("...lk,lkij,...lj->...li", angle_features(angles), self.weights.to(angles), parents)
-        c, s = torch.cos(angles), torch.sin(angles)
-        pc, ps = parents[..., 2], parents[..., 3]
-        oc, os_ = c * pc - s * ps, s * pc + c * ps  # rotated orientation
-        length = self.lengths.to(angles)
-        return torch.stack([parents[..., 0] + length * oc, parents[..., 1] + length * os_, oc, os_], dim=-1)
+        return rototranslate(angles, self.lengths.to(angles), parents)
 
     def forward(self, angles: torch.Tensor, x_e: torch.Tensor) -> torch.Tensor:
         """The extrinsic prediction of every link from the intrinsic angles and the parents' extrinsic beliefs.

@@ -6,6 +6,7 @@ from .eyes import BinocularEyes
 from .grasp import GraspWorld
 from .gym import GymPlant, reacher_observation  # noqa: F401 (gymnasium is imported on use)
 from .objects import MovingObjects, ObjectSpec
+from .tool import ToolWorld
 from .torque import TorqueArm
 from .wrapper import PlantWrapper
 
@@ -18,5 +19,6 @@ __all__ = [
     "Observation",
     "Plant",
     "PlantWrapper",
+    "ToolWorld",
     "TorqueArm",
 ]
