@@ -42,6 +42,10 @@ ROWS = {
     "sequence": (["success", "replans"], "2/5 (hybrid pick and place)"),
     "tmaze": (["cue_then_reward_arm_fraction", "reward_rate"], "—"),
     "pick_and_place": (["placed", "median_steps_to_pick", "median_steps_to_place"], "7/10 picked (seed 0 at 446), none placed"),
+    "tool_use": (
+        ["reached", "median_steps_to_ball", "median_tip_ball_dist_last500", "max_tool_length_error_rel"],
+        "grasped in 1/4 (step 5465), tip never within 30",
+    ),
 }
 SEEDS = (0, 1, 2)
 

@@ -19,6 +19,8 @@ from .world import tool_use_world
 
 log = logging.getLogger(__name__)
 
+GOAL_TIP_BALL = 15.0  #: the issue's goal: the tip's mean distance from the ball over the last steps below this
+GOAL_LENGTH_REL = 0.05  #: and the length belief within this fraction of the stick's length
 PATHWAY_COLOURS = {SELF: "tab:cyan", TOOL: "tab:olive", BALL: "salmon"}  #: the believed pathways (light green, light red)
 
 
@@ -43,6 +45,11 @@ def first_step(flags: torch.Tensor) -> torch.Tensor:
     """``(B,)`` the step (1-based: the plant steps taken) at which ``flags (T, B)`` is first true, −1 if never."""
     first = flags.int().argmax(0) + 1
     return torch.where(flags.any(0), first, torch.full_like(first, -1))
+
+
+def _median(values: torch.Tensor) -> float:
+    """The median of ``values`` (``−1`` for none)."""
+    return float(values.float().median()) if values.numel() else -1.0
 
 
 class ToolUseTask(Task):
@@ -79,11 +86,12 @@ class ToolUseTask(Task):
         length_error = (self.believed_length(data)[-1] - cfg.tool.length).abs() / cfg.tool.length
         n = held.shape[1]
         reached = reached_at > 0
-        goal = reached & (last < 15.0) & (length_error < 0.05)
+        goal = reached & (last < GOAL_TIP_BALL) & (length_error < GOAL_LENGTH_REL)
         out = {
             "seeds": [cfg.seed + k for k in range(n)],
             "tool_grasped": held[-1].tolist(),
             "grasped": int((grasped_at > 0).sum()),
+            "reached": int(reached.sum()),
             "steps_to_grasp": grasped_at.tolist(),
             "steps_to_ball": reached_at.tolist(),
             "successes": f"{int(reached.sum())}/{n}",
@@ -91,11 +99,15 @@ class ToolUseTask(Task):
             "mean_tip_ball_dist_last500": last.tolist(),
             "tool_length_error_rel": length_error.tolist(),
             "tool_length_belief": self.believed_length(data)[-1].tolist(),
+            "median_steps_to_ball": _median(reached_at[reached]),
+            "median_tip_ball_dist_last500": float(last.median()),
+            "max_tool_length_error_rel": float(length_error.max()),
         }
         log.info(
-            "tool_use: grasped %d/%d, tip at the ball %s (tip-ball < 15 over the last %d steps and length within 5 %%: %s); "
+            "tool_use: grasped %d/%d, tip at the ball %s (tip-ball < %g over the last %d steps and length within %g %%: %s); "
             "steps to grasp %s, to ball %s",
-            out["grasped"], n, out["successes"], cfg.scene.last_steps, out["goal_met"], out["steps_to_grasp"], out["steps_to_ball"],
+            out["grasped"], n, out["successes"], GOAL_TIP_BALL, cfg.scene.last_steps, 100 * GOAL_LENGTH_REL, out["goal_met"],
+            out["steps_to_grasp"], out["steps_to_ball"],
         )  # fmt: skip
         return out
 
