@@ -74,11 +74,15 @@ class VirtualLink(nn.Module):
         self.body, self.intrinsic, self.extrinsic = body, intrinsic, extrinsic
         self.parent, self.orders = parent, orders
         self.register_buffer("entities", torch.tensor(list(entities)))
+        self.register_buffer("parent_index", torch.tensor([parent]))
+        self.register_buffer("tool_entries", torch.tensor([ANGLE, LENGTH]))
 
     def predict(self, tool: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """``(B, E_v, 2)`` tool states and the body's frames ``(B, E, L, 4)`` → the virtual frames ``(B, E_v, 4)``."""
-        parents = frames[:, :, self.parent].index_select(1, self.entities)  # (B, E_v, 4)
-        return rototranslate(tool[..., ANGLE], tool[..., LENGTH], parents)
+        # index_select (a copy), not a view: forward-mode AD under torch.compile wants the tangent's layout to match
+        parents = frames.index_select(1, self.entities).index_select(2, self.parent_index).squeeze(2)  # (B, E_v, 4)
+        angle, length = tool.index_select(-1, self.tool_entries).unbind(-1)  # a copy first (as above)
+        return rototranslate(angle, length, parents)
 
     def forward(self, beliefs) -> torch.Tensor:
         tool, frames = beliefs[self.intrinsic][0], beliefs[self.body][0]
