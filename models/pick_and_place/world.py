@@ -13,7 +13,7 @@ import torch
 
 from pcaif import ArmWorld, ObjectSpec
 from pcaif.bodies import proprio_noise
-from pcaif.plants import GraspWorld, Observation, PlantWrapper
+from pcaif.plants import GraspWorld, Observation, ObservationWrapper
 
 from .config import FINGERS, PickAndPlaceConfig
 
@@ -42,7 +42,7 @@ def _bounds(cfg: PickAndPlaceConfig) -> tuple[torch.Tensor, torch.Tensor]:
     return box[:2] + r, box[2:] - r
 
 
-class PickAndPlaceWorld(PlantWrapper):
+class PickAndPlaceWorld(ObservationWrapper):
     """Adds, each ``(B, 1)``: ``goal`` ``(B, 2)``; ``touch`` (1 when the ball is within the grasp radius of the
     hand); ``at_goal`` (the hand within ``AT_GOAL · place_radius`` of the goal); ``ball_state`` (``FREE``, ``HELD`` or
     ``PLACED``: at rest within ``place_radius`` of the goal after a release)."""
@@ -52,27 +52,17 @@ class PickAndPlaceWorld(PlantWrapper):
         self.goal = torch.as_tensor(goal, dtype=plant.angles.dtype, device=plant.angles.device)
         self.place_radius = place_radius
 
-    def _with_outcomes(self, obs: Observation, info: Observation) -> tuple[Observation, Observation]:
+    def added(self, info: Observation) -> Observation:
         hand, ball = info["grasp"], info["ball"]
         goal = self.goal.expand_as(hand)
         near = (ball - goal).norm(dim=-1, keepdim=True) <= self.place_radius
         state = torch.where(info["held_ball"] > 0, HELD, torch.where((info["resting_ball"] > 0) & near, PLACED, FREE))
-        extra = {
+        return {
             "goal": goal,
             "touch": ((hand - ball).norm(dim=-1, keepdim=True) <= self.plant.radius).to(hand.dtype),
             "at_goal": ((hand - goal).norm(dim=-1, keepdim=True) <= AT_GOAL * self.place_radius).to(hand.dtype),
             "ball_state": state.to(hand.dtype),
         }
-        obs, info = {**obs, **extra}, {**info, **extra}
-        self.plant.plant.last_observation = obs
-        return obs, info
-
-    def reset(self, seed: int | None = None) -> Observation:
-        self.plant.reset(seed)
-        return self._with_outcomes(*self.plant.observe())[0]
-
-    def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
-        return self._with_outcomes(*self.plant.step(action))
 
     def outcomes(self) -> dict[str, torch.Tensor]:
         """The discrete outcomes ``(B,)`` of the latest observation: ``touch``, ``at_goal``, ``ball``."""

@@ -13,7 +13,7 @@ import torch
 
 from pcaif import ArmWorld, ObjectSpec
 from pcaif.bodies import proprio_noise
-from pcaif.plants import Observation, PlantWrapper
+from pcaif.plants import Observation, ObservationWrapper
 from pcaif.plants.tool import ToolWorld
 
 from .config import ToolUseConfig
@@ -33,7 +33,7 @@ def directions(cfg: ToolUseConfig) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.tensor(stick, dtype=torch.float64), torch.tensor(ball, dtype=torch.float64)
 
 
-class ToolUseWorld(PlantWrapper):
+class ToolUseWorld(ObservationWrapper):
     """Adds, each ``(B, 1)``: ``grasped`` (the stick held) and ``tip_at_ball`` (its tip within ``reach_radius`` of the
     ball); the discrete outcomes of :meth:`outcomes`."""
 
@@ -41,22 +41,12 @@ class ToolUseWorld(PlantWrapper):
         super().__init__(plant)
         self.reach_radius = reach_radius
 
-    def _with_outcomes(self, obs: Observation, info: Observation) -> tuple[Observation, Observation]:
+    def added(self, info: Observation) -> Observation:
         tip, ball = info[f"{TOOL}_tip"], info["ball"]
-        extra = {
+        return {
             "grasped": info[f"held_{TOOL}"],
             "tip_at_ball": ((tip - ball).norm(dim=-1, keepdim=True) <= self.reach_radius).to(tip.dtype),
         }
-        obs, info = {**obs, **extra}, {**info, **extra}
-        self.plant.plant.last_observation = obs
-        return obs, info
-
-    def reset(self, seed: int | None = None) -> Observation:
-        self.plant.reset(seed)
-        return self._with_outcomes(*self.plant.observe())[0]
-
-    def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
-        return self._with_outcomes(*self.plant.step(action))
 
     def outcomes(self) -> dict[str, torch.Tensor]:
         """The discrete outcomes ``(B,)`` of the latest observation: ``grasped``, ``tip``."""

@@ -8,7 +8,7 @@ from .gym import GymPlant, reacher_observation  # noqa: F401 (gymnasium is impor
 from .objects import MovingObjects, ObjectSpec
 from .tool import ToolWorld
 from .torque import TorqueArm
-from .wrapper import PlantWrapper
+from .wrapper import ObservationWrapper, PlantWrapper, innermost
 
 __all__ = [
     "ArmWorld",
@@ -18,7 +18,9 @@ __all__ = [
     "ObjectSpec",
     "Observation",
     "Plant",
+    "ObservationWrapper",
     "PlantWrapper",
+    "innermost",
     "ToolWorld",
     "TorqueArm",
 ]

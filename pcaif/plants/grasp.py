@@ -16,12 +16,12 @@ from collections.abc import Sequence
 import torch
 
 from .base import Observation, Plant
-from .wrapper import PlantWrapper
+from .wrapper import ObservationWrapper
 
 __all__ = ["GraspWorld"]
 
 
-class GraspWorld(PlantWrapper):
+class GraspWorld(ObservationWrapper):
     """An arm plant whose hand grasps objects (module docstring); everything else passes through to ``plant``.
 
     Observations added (each ``(B, 1)`` unless said): ``grip`` the closure ``c``; ``grasp`` ``(B, 2)`` the hand
@@ -78,9 +78,9 @@ class GraspWorld(PlantWrapper):
         self.open = torch.deg2rad(torch.tensor(open_deg, **opts))
         self.span = torch.deg2rad(torch.tensor(closed_deg, **opts)) - self.open
         self.graspable = torch.tensor([n in objects for n in names], dtype=torch.bool, device=opts["device"])
-        self._clear()
+        self.on_reset()
 
-    def _clear(self) -> None:
+    def on_reset(self) -> None:
         count = len(self.plant.objects.specs)
         shape, device = (self.batch_size, count), self.plant.angles.device
         self.held = torch.zeros(shape, dtype=torch.bool, device=device)
@@ -91,14 +91,10 @@ class GraspWorld(PlantWrapper):
         """``c`` ``(B,)`` of joint angles ``(B, J)`` (radians)."""
         return ((angles[:, self.grip_joints] - self.open) / self.span).clamp(0.0, 1.0).mean(-1)
 
-    def reset(self, seed: int | None = None) -> Observation:
-        self.plant.reset(seed)
-        self._clear()
-        return self.observe()[0]
-
     def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
         _, info = self.plant.step(action)
         self._grasp(info["ends"][:, self.hand_link])
+        # observed again after the grasp moved the held objects: the noise of the plant's own observation is drawn and discarded
         return self.observe()
 
     def _grasp(self, hand: torch.Tensor) -> None:
@@ -121,20 +117,12 @@ class GraspWorld(PlantWrapper):
         objects.position = torch.where(carried.unsqueeze(-1), hand.unsqueeze(1).to(objects.position), objects.position)
         self.closure = closure
 
-    def observe(self) -> tuple[Observation, Observation]:
-        """Observations and ground truth of the current state, with the grasp's keys (in :meth:`step`, observed again
-        after the grasp moved the held objects: the noise of the plant's own observation is drawn and discarded)."""
-        obs, info = self.plant.observe()
-        extra = {
-            "grip": self.closure.unsqueeze(-1),
-            "grasp": info["ends"][:, self.hand_link],
-        }
+    def added(self, info: Observation) -> Observation:
+        extra = {"grip": self.closure.unsqueeze(-1), "grasp": info["ends"][:, self.hand_link]}
         for i, spec in enumerate(self.plant.objects.specs):
             extra[f"held_{spec.name}"] = self.held[:, i : i + 1].to(self.closure.dtype)
             extra[f"resting_{spec.name}"] = self.resting[:, i : i + 1].to(self.closure.dtype)
-        obs, info = {**obs, **extra}, {**info, **extra}
-        self.plant.last_observation = obs
-        return obs, info
+        return extra
 
     def extra_state(self) -> dict:
         return {"held": self.held.clone(), "resting": self.resting.clone(), "closure": self.closure.clone()}

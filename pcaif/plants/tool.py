@@ -15,12 +15,12 @@ import math
 import torch
 
 from .base import Observation, Plant
-from .wrapper import PlantWrapper
+from .wrapper import ObservationWrapper
 
 __all__ = ["ToolWorld"]
 
 
-class ToolWorld(PlantWrapper):
+class ToolWorld(ObservationWrapper):
     """An arm plant with a stick (module docstring); everything else passes through to ``plant``.
 
     Observations added (noise-free; ``info`` holds the same): ``<name>_tip`` ``(B, 2)`` the far end, ``<name>_heading``
@@ -51,9 +51,9 @@ class ToolWorld(PlantWrapper):
         self.name, self.index, self.length, self.radius = name, names.index(name), float(length), float(radius)
         self.hand_link = hand_link % joints
         self.initial_heading = math.radians(heading_deg)
-        self._clear()
+        self.on_reset()
 
-    def _clear(self) -> None:
+    def on_reset(self) -> None:
         opts = {"dtype": self.plant.angles.dtype, "device": self.plant.angles.device}
         self.held = torch.zeros(self.batch_size, dtype=torch.bool, device=opts["device"])
         self.heading = torch.full((self.batch_size,), self.initial_heading, **opts)
@@ -68,14 +68,10 @@ class ToolWorld(PlantWrapper):
         near = self.plant.objects.position[:, self.index]
         return near + self.length * torch.stack([self.heading.cos(), self.heading.sin()], dim=-1)
 
-    def reset(self, seed: int | None = None) -> Observation:
-        self.plant.reset(seed)
-        self._clear()
-        return self.observe()[0]
-
     def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
         _, info = self.plant.step(action)
         self._carry(info["ends"][:, self.hand_link])
+        # observed again after the carry moved the stick: the noise of the plant's own observation is drawn and discarded
         return self.observe()
 
     def _carry(self, hand: torch.Tensor) -> None:
@@ -93,18 +89,12 @@ class ToolWorld(PlantWrapper):
         vel[:, self.index] = torch.where(held, torch.zeros_like(vel[:, self.index]), vel[:, self.index])
         objects.position, objects.vel = position, vel
 
-    def observe(self) -> tuple[Observation, Observation]:
-        """Observations and ground truth of the current state, with the stick's keys (in :meth:`step`, observed after
-        the carry moved the stick: the noise of the plant's own observation is drawn and discarded)."""
-        obs, info = self.plant.observe()
-        extra = {
+    def added(self, info: Observation) -> Observation:
+        return {
             f"{self.name}_tip": self.tip(),
             f"{self.name}_heading": self.heading.unsqueeze(-1),
             f"held_{self.name}": self.held.unsqueeze(-1).to(self.heading.dtype),
         }
-        obs, info = {**obs, **extra}, {**info, **extra}
-        self.plant.last_observation = obs
-        return obs, info
 
     def extra_state(self) -> dict:
         return {"held": self.held.clone(), "heading": self.heading.clone(), "offset": self.offset.clone()}

@@ -8,7 +8,7 @@ import torch
 
 from .base import Observation, Plant
 
-__all__ = ["PlantWrapper"]
+__all__ = ["ObservationWrapper", "PlantWrapper", "innermost"]
 
 
 class PlantWrapper:
@@ -47,3 +47,46 @@ class PlantWrapper:
     def load_state_dict(self, state: dict) -> None:
         self.plant.load_state_dict(state["plant"])
         self.load_extra_state({k: v for k, v in state.items() if k != "plant"})
+
+
+def innermost(plant) -> Plant:
+    """The plant at the bottom of a stack of wrappers (``plant`` itself when it is not a :class:`PlantWrapper`)."""
+    while isinstance(plant, PlantWrapper):
+        plant = plant.plant
+    return plant
+
+
+class ObservationWrapper(PlantWrapper):
+    """A wrapper that adds keys to the wrapped plant's observations and ``info``: a subclass implements :meth:`added`,
+    and may clear its own state after each reset (:meth:`on_reset`).
+
+    :meth:`reset` resets the wrapped plant, calls :meth:`on_reset` and observes; :meth:`step` adds the keys to what
+    the wrapped plant's step returned. A wrapper that acts on the plant after its step (it moves objects) overrides
+    :meth:`step` and observes again. The merged observation is stored as the innermost plant's ``last_observation``,
+    so that every wrapper reads it and the innermost plant's checkpoint holds it.
+    """
+
+    def added(self, info: Observation) -> Observation:
+        """The keys to add ``{key: (B, …)}``, from the wrapped plant's ground truth ``info`` and the wrapper's state."""
+        raise NotImplementedError
+
+    def on_reset(self) -> None:
+        """Clear the wrapper's own state after the wrapped plant's reset (default nothing)."""
+
+    def reset(self, seed: int | None = None) -> Observation:
+        self.plant.reset(seed)
+        self.on_reset()
+        return self.observe()[0]
+
+    def step(self, action: torch.Tensor | None = None) -> tuple[Observation, Observation]:
+        return self._add(*self.plant.step(action))
+
+    def observe(self) -> tuple[Observation, Observation]:
+        """Observations and ground truth of the current state, with the added keys."""
+        return self._add(*self.plant.observe())
+
+    def _add(self, obs: Observation, info: Observation) -> tuple[Observation, Observation]:
+        extra = self.added(info)
+        obs, info = {**obs, **extra}, {**info, **extra}
+        innermost(self).last_observation = obs
+        return obs, info
