@@ -24,7 +24,7 @@ import itertools
 
 import torch
 
-from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies
+from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, noisy_outcome
 
 from .config import PlanSettings
 
@@ -83,12 +83,6 @@ def transitions(plan: PlanSettings) -> torch.Tensor:
     return B
 
 
-def _noisy(count: int, outcome: int, noise: float) -> torch.Tensor:
-    p = torch.full((count,), noise / (count - 1))
-    p[outcome] = 1 - noise
-    return p
-
-
 def likelihoods(plan: PlanSettings) -> list[torch.Tensor]:
     """``A`` of ``MODALITIES``, each ``(O, 54)``."""
     counts = (len(INTENTIONS), len(GRIPS), 2, 2, len(BALL))
@@ -98,7 +92,7 @@ def likelihoods(plan: PlanSettings) -> list[torch.Tensor]:
         outcomes = (i, g, int(touch), int(w == AT_GOAL), b)
         noise = (plan.cause_noise, plan.cause_noise, OBSERVATION_NOISE, OBSERVATION_NOISE, OBSERVATION_NOISE)
         for m, (o, e) in enumerate(zip(outcomes, noise, strict=True)):
-            A[m][:, s] = _noisy(counts[m], o, e)
+            A[m][:, s] = noisy_outcome(counts[m], o, e)
     return A
 
 

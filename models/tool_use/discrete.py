@@ -21,7 +21,7 @@ import itertools
 
 import torch
 
-from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies
+from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies, noisy_outcome
 
 from .config import PlanSettings
 
@@ -70,12 +70,6 @@ def transitions(plan: PlanSettings) -> torch.Tensor:
     return B
 
 
-def _noisy(count: int, outcome: int, noise: float) -> torch.Tensor:
-    p = torch.full((count,), noise / (count - 1))
-    p[outcome] = 1 - noise
-    return p
-
-
 def likelihoods(plan: PlanSettings) -> list[torch.Tensor]:
     """``A`` of ``MODALITIES``, each ``(O, 12)``: ``reach`` from ``i``, ``hold`` (the ``hold`` level's intentions: stay,
     hold) and ``grasped`` from ``t``, ``tip`` from ``w``."""
@@ -84,7 +78,7 @@ def likelihoods(plan: PlanSettings) -> list[torch.Tensor]:
     A = [torch.zeros(o, len(STATES)) for o in counts]
     for s, (i, t, w) in enumerate(STATES):
         for m, o in enumerate((i, t, t, w)):
-            A[m][:, s] = _noisy(counts[m], o, noise[m])
+            A[m][:, s] = noisy_outcome(counts[m], o, noise[m])
     return A
 
 

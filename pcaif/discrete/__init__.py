@@ -26,7 +26,7 @@ from .inference import (
     predicted_outcomes,
 )
 from .learning import dirichlet_mean, likelihood_counts, prior_counts, smooth
-from .model import EPS, DiscreteModel
+from .model import EPS, DiscreteModel, noisy_outcome
 from .policies import Policies
 from .process import CategoricalProcess
 from .step import StepResult, infer_and_plan
@@ -38,6 +38,7 @@ __all__ = [
     "CategoricalProcess",
     "DiscreteAgent",
     "DiscreteModel",
+    "noisy_outcome",
     "DiscreteSettings",
     "Policies",
     "PolicyEvaluation",

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["DiscreteModel", "EPS", "log_stable", "NORMALISATION_ATOL"]
+__all__ = ["DiscreteModel", "EPS", "log_stable", "NORMALISATION_ATOL", "noisy_outcome"]
 
 #: probabilities are clipped at this value before a logarithm (float64 machine epsilon, as in pymdp), so
 #: that an impossible outcome costs ``ln EPS ≈ −36`` instead of ``−∞`` and mean-field updates stay finite
@@ -21,6 +21,14 @@ NORMALISATION_ATOL = 1e-5
 def log_stable(p: torch.Tensor) -> torch.Tensor:
     """``ln max(p, EPS)``, elementwise."""
     return torch.log(p.clamp_min(EPS))
+
+
+def noisy_outcome(count: int, outcome: int, noise: float) -> torch.Tensor:
+    """A column of a likelihood ``A`` ``(count,)``: ``outcome`` with probability ``1 − noise``, the other outcomes
+    sharing ``noise`` equally (a sensor that reports the state but for ``noise``)."""
+    p = torch.full((count,), noise / (count - 1))
+    p[outcome] = 1 - noise
+    return p
 
 
 def _as_tensor(x, dtype, device) -> torch.Tensor:
