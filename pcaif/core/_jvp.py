@@ -7,15 +7,19 @@ versions). The warning is about torch's own internals, and a user can do nothing
 :func:`load_jvp_decompositions` makes that first call once, with exactly that warning ignored; every
 later jvp (pcaif's units and IE links, or the user's own) finds the decompositions loaded and warns
 about nothing. Other warnings, and this one raised by any other call, are left as they are.
+
+:func:`jvp` is ``torch.func.jvp`` for pcaif's own directional derivatives, unless the function gives its
+derivative in closed form.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 
 import torch
 
-__all__ = ["JIT_SCRIPT_DEPRECATED", "load_jvp_decompositions"]
+__all__ = ["JIT_SCRIPT_DEPRECATED", "jvp", "load_jvp_decompositions"]
 
 #: the message torch's ``torch.jit.script`` and ``torch.jit.script_method`` warn with (a regex for ``warnings``)
 JIT_SCRIPT_DEPRECATED = r"`torch\.jit\.script(_method)?` is deprecated"
@@ -28,3 +32,18 @@ def load_jvp_decompositions() -> None:
             warnings.filterwarnings("ignore", message=JIT_SCRIPT_DEPRECATED, category=category)
         x = torch.zeros(1)
         torch.func.jvp(torch.sin, (x,), (x,))
+
+
+def jvp(fn: Callable, primals: tuple, tangents: tuple) -> tuple:
+    """``(fn(*primals), ∂fn · tangents)``: ``fn.jvp(primals, tangents)`` where ``fn`` defines one (a model's
+    derivative in closed form, e.g. :meth:`~pcaif.hierarchy.PlanarIE.jvp`), else ``torch.func.jvp``.
+
+    ``torch.func.jvp`` works for any differentiable function, but in eager mode each product of a tangent
+    with a constant (a link length, a gain, a Python number) runs through torch's Python decompositions of
+    zero tangents (``torch._refs``), a few times the cost of the function itself; a closed form avoids them.
+    A subclass that changes such a module's ``forward`` changes its ``jvp`` too, or sets ``jvp = None``.
+    """
+    closed = getattr(fn, "jvp", None)
+    if callable(closed):
+        return closed(primals, tangents)
+    return torch.func.jvp(fn, primals, tangents)

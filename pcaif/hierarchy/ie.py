@@ -29,12 +29,12 @@ from collections.abc import Sequence
 
 import torch
 from torch import nn
-from torch.func import jvp
 
+from ..core._jvp import jvp
 from ..core.precision import Precision
 from ..core.unit import Prior, Unit
 from ..kinematics.tree import BodySpec
-from .tools import rototranslate
+from .tools import rototranslate, rototranslate_jvp
 
 __all__ = ["PlanarIE", "EXTRINSIC_DIM", "IELink", "ie_units", "angle_features", "rototranslation_weights"]
 
@@ -120,6 +120,33 @@ class PlanarIE(nn.Module):
         """
         return self.transform(angles, self.parent_frames(x_e))
 
+    def jvp(self, primals: tuple[torch.Tensor, torch.Tensor], tangents: tuple[torch.Tensor, torch.Tensor]):
+        """``(forward(angles, x_e), its derivative along (angles', x_e'))``, in closed form (what
+        ``torch.func.jvp(self, primals, tangents)`` computes, a few times faster; the parameters are constants).
+
+        The parents' motion is gathered like their frames (the base does not move); the roto-translation's
+        derivative is :func:`~pcaif.hierarchy.tools.rototranslate_jvp`, and with learned weights
+        ``d/dt T(θ)ᵀ x = T(θ)ᵀ x' + θ' (−sin θ W_c + cos θ W_s) x``.
+
+        Args:
+            primals: ``(angles (B, E, L), x_e (B, E, L, 4))``; tangents: their motion, the same shapes.
+
+        Returns:
+            ``(prediction, motion)``, both ``(B, E, L, 4)``.
+        """
+        (angles, x_e), (d_angles, d_x_e) = primals, tangents
+        parents = self.parent_frames(x_e)
+        d_parents = torch.cat([torch.zeros_like(d_x_e[..., :1, :]), d_x_e], dim=-2).index_select(-2, self.parent_index)
+        if self.weights is None:
+            return rototranslate_jvp(angles, self.lengths.to(angles), parents, d_angles, None, d_parents)
+        weights = self.weights.to(angles)
+        features = angle_features(angles)
+        d_features = torch.stack([torch.zeros_like(angles), -features[..., 2], features[..., 1]], dim=-1) * d_angles[..., None]
+        motion = torch.einsum("...lk,lkij,...lj->...li", features, weights, d_parents) + torch.einsum(
+            "...lk,lkij,...lj->...li", d_features, weights, parents
+        )
+        return self.transform(angles, parents), motion
+
     def chain_from_angles(self, angles: torch.Tensor) -> torch.Tensor:
         """Consistent extrinsic states for given angles (forward kinematics by repeated transforms): ``(…, L, 4)``."""
         x_e = self.base.to(angles).expand(*angles.shape, EXTRINSIC_DIM).clone()
@@ -153,7 +180,7 @@ class IELink(nn.Module):
     """The extrinsic unit's prior: ``ηₓ,e = T(μ_i)ᵀ μ_e[parents]``, computed from both units' beliefs.
 
     With ``orders = 2`` the link also predicts the motion of the frames from the motion of the angles
-    and of the parents (the directional derivative along ``(μ_i', μ_e')``, by ``torch.func.jvp``), so
+    and of the parents (the directional derivative along ``(μ_i', μ_e')``, :meth:`PlanarIE.jvp`), so
     that an extrinsic velocity (a first-order attractor) reaches the intrinsic velocity directly.
     ``orders = 1`` is ``eq:kin_lkh`` as written.
     """
@@ -168,7 +195,7 @@ class IELink(nn.Module):
         mu_i, mu_e = beliefs[self.intrinsic][0], beliefs[self.extrinsic][0]
         if self.orders == 1:
             return self.ie(mu_i[:, 0], mu_e[:, 0])
-        pred, motion = jvp(self.ie, (mu_i[:, 0], mu_e[:, 0]), (mu_i[:, 1], mu_e[:, 1]))
+        pred, motion = jvp(self.ie, (mu_i[:, 0], mu_e[:, 0]), (mu_i[:, 1], mu_e[:, 1]))  # PlanarIE.jvp
         return torch.stack([pred, motion], dim=1)  # (B, 2, E, L, 4)
 
 

@@ -35,7 +35,16 @@ from torch.func import jvp
 from ..core.precision import Precision
 from ..core.unit import Prior, Unit
 
-__all__ = ["ANGLE", "LENGTH", "Follow", "OrientationNorm", "VirtualLink", "rototranslate", "virtual_units"]
+__all__ = [
+    "ANGLE",
+    "LENGTH",
+    "Follow",
+    "OrientationNorm",
+    "VirtualLink",
+    "rototranslate",
+    "rototranslate_jvp",
+    "virtual_units",
+]
 
 ANGLE, LENGTH = 0, 1  #: the entries of a tool's intrinsic state ``[θ, l]``
 
@@ -51,6 +60,34 @@ def rototranslate(angles: torch.Tensor, lengths: torch.Tensor, parents: torch.Te
     pc, ps = parents[..., 2], parents[..., 3]
     oc, os_ = c * pc - s * ps, s * pc + c * ps  # rotated orientation
     return torch.stack([parents[..., 0] + lengths * oc, parents[..., 1] + lengths * os_, oc, os_], dim=-1)
+
+
+def rototranslate_jvp(
+    angles: torch.Tensor,
+    lengths: torch.Tensor,
+    parents: torch.Tensor,
+    d_angles: torch.Tensor,
+    d_lengths: torch.Tensor | None,
+    d_parents: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`rototranslate` and its derivative along ``(θ', l', x_parent')`` (``None`` for constant lengths).
+
+    With ``o = R(θ) o_parent`` and ``u = (−o_y, o_x)`` (``o`` turned by 90°), the frame ``[p + l o, o]`` moves at
+    ``[p' + l' o + l o', o']``, ``o' = R(θ) o_parent' + θ' u``: the closed form of what ``torch.func.jvp`` computes,
+    in a few elementwise ops (forward-mode AD of this product with a constant ``l`` is several times slower).
+
+    Returns:
+        ``(T(θ, l)ᵀ x_parent, its derivative)``, both ``(…, 4)``.
+    """
+    c, s = torch.cos(angles), torch.sin(angles)
+    pc, ps, dpc, dps = parents[..., 2], parents[..., 3], d_parents[..., 2], d_parents[..., 3]
+    oc, os_ = c * pc - s * ps, s * pc + c * ps  # rotated orientation
+    doc, dos = c * dpc - s * dps - d_angles * os_, s * dpc + c * dps + d_angles * oc  # its motion
+    dx, dy = d_parents[..., 0] + lengths * doc, d_parents[..., 1] + lengths * dos
+    if d_lengths is not None:
+        dx, dy = dx + d_lengths * oc, dy + d_lengths * os_
+    frame = torch.stack([parents[..., 0] + lengths * oc, parents[..., 1] + lengths * os_, oc, os_], dim=-1)
+    return frame, torch.stack([dx, dy, doc, dos], dim=-1)
 
 
 class VirtualLink(nn.Module):

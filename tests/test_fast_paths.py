@@ -1,0 +1,139 @@
+"""The eager step's faster paths against the general ones they replace (issue 16), in float64.
+
+Oracles:
+
+* closed-form directional derivatives (:meth:`PlanarIE.jvp`, :func:`rototranslate_jvp`) against ``torch.func.jvp``
+  of the same forward function, values and the gradients of a scalar of both outputs (reverse mode through the
+  tangent, as the energy's gradient takes it), and against central finite differences;
+* the whole update of the tasks' agents (energy, terms, new beliefs, action) with every fast path against the
+  same update with each fast path switched back to the general one (``torch.func.jvp`` for every directional
+  derivative), at the beliefs and observations of a few steps into the task.
+
+Tolerance: ``FAST_PATH`` (float64, 1e-9): the same quantities computed by a different sequence of float64 operations.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+import pcaif.core._jvp as jvp_module
+from pcaif import rollout
+from pcaif.hierarchy import PlanarIE
+from pcaif.hierarchy.tools import rototranslate, rototranslate_jvp
+from pcaif.progress import showing
+from pcaif.runner import build_job, resolve_config
+from pcaif.tasks import get_task
+from tests.common import assert_close
+
+pytestmark = pytest.mark.usefixtures("float64_default")
+
+FAST_PATH = {"rtol": 1e-9, "atol": 1e-9}  #: float64, the same quantity by a different order of operations
+FINITE_DIFFERENCE = {"rtol": 1e-6, "atol": 1e-6}  #: central differences at step 1e-5: truncation O(1e-10)
+
+#: the tasks whose bodies the fast paths serve, with overrides that keep a test short
+TASKS = {
+    "kinematic_tree": {},
+    "human_body": {},
+    "deep_reach": {},
+    "reach_avoid": {"planner.enabled": False},
+    "reach": {},
+    "affordances": {},
+}
+
+
+def _body(task: str):
+    return resolve_config(task, {}).body.spec()
+
+
+def _general_jvp(fn, primals, tangents):
+    return torch.func.jvp(fn, primals, tangents)
+
+
+@pytest.mark.parametrize("weights", ["lengths", "learnable_lengths", "learnable_weights"])
+@pytest.mark.parametrize("task", ["kinematic_tree", "human_body", "deep_reach"])
+def test_planar_ie_jvp_equals_forward_mode_ad(task, weights):
+    body = _body(task)
+    ie = PlanarIE(body, base=(0.3, -0.2, 20.0), **({weights: True} if weights != "lengths" else {}))
+    if ie.weights is not None:  # learned weights away from the roto-translation
+        ie.weights.data += 0.1 * torch.randn(ie.weights.shape, generator=torch.Generator().manual_seed(1))
+    g = torch.Generator().manual_seed(0)
+    links = len(body)
+    primals = (torch.randn(2, 3, links, generator=g), torch.randn(2, 3, links, 4, generator=g))
+    tangents = (torch.randn(2, 3, links, generator=g), torch.randn(2, 3, links, 4, generator=g))
+    leaves = [t.clone().requires_grad_() for t in (*primals, *tangents)]
+    weights_out = torch.randn(2, 2, 3, links, 4, generator=g)
+
+    def outputs_and_grads(derivative):
+        pred, motion = derivative(ie, tuple(leaves[:2]), tuple(leaves[2:]))
+        scalar = (weights_out[0] * pred).sum() + (weights_out[1] * motion.square()).sum()
+        params = [p for p in ie.parameters()]
+        return pred, motion, torch.autograd.grad(scalar, leaves + params)
+
+    closed = outputs_and_grads(lambda fn, p, t: fn.jvp(p, t))
+    general = outputs_and_grads(_general_jvp)
+    assert_close(closed[0], general[0], FAST_PATH)
+    assert_close(closed[1], general[1], FAST_PATH)
+    for a, b in zip(closed[2], general[2], strict=True):
+        assert_close(a, b, FAST_PATH)
+
+
+def test_rototranslate_jvp_equals_finite_differences():
+    g = torch.Generator().manual_seed(2)
+    angles, lengths, parents = torch.randn(5, generator=g), torch.rand(5, generator=g) + 0.5, torch.randn(5, 4, generator=g)
+    d_angles, d_lengths, d_parents = torch.randn(5, generator=g), torch.randn(5, generator=g), torch.randn(5, 4, generator=g)
+    frame, motion = rototranslate_jvp(angles, lengths, parents, d_angles, d_lengths, d_parents)
+    h = 1e-5
+    ahead = rototranslate(angles + h * d_angles, lengths + h * d_lengths, parents + h * d_parents)
+    behind = rototranslate(angles - h * d_angles, lengths - h * d_lengths, parents - h * d_parents)
+    assert_close(frame, rototranslate(angles, lengths, parents), FAST_PATH)
+    assert_close(motion, (ahead - behind) / (2 * h), FINITE_DIFFERENCE)
+    # constant lengths: the same as a zero length tangent
+    _, constant = rototranslate_jvp(angles, lengths, parents, d_angles, None, d_parents)
+    _, zero = rototranslate_jvp(angles, lengths, parents, d_angles, torch.zeros(5), d_parents)
+    assert_close(constant, zero, FAST_PATH)
+
+
+def _task_agent(task: str, overrides: dict, steps: int = 6):
+    cfg = resolve_config(task, overrides)
+    with showing(False):
+        agent, plant = build_job(get_task(task)(cfg))
+    rollout(agent, plant, steps, seed=cfg.seed, progress=False)  # beliefs in motion, errors non-zero
+    return agent, plant
+
+
+def _updates(agent, plant, monkeypatch):
+    obs = plant.last_observation
+    inputs, _ = agent.sensors.read(obs)
+    beliefs, action = agent.beliefs(), agent.action
+    fast = agent.update(inputs, beliefs, action)
+    users = _modules_using_jvp()
+    assert users, "no module calls pcaif.core._jvp.jvp: the test would compare a path with itself"
+    with monkeypatch.context() as patch:
+        for module in users:
+            patch.setattr(module, "jvp", _general_jvp)
+        general = agent.update(inputs, beliefs, action)
+    return fast, general
+
+
+def _modules_using_jvp():
+    import pcaif.core.unit as unit
+    import pcaif.hierarchy.ie as ie
+
+    return [m for m in (jvp_module, unit, ie) if getattr(m, "jvp", None) is jvp_module.jvp]
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+def test_task_update_equals_the_general_path(task, monkeypatch):
+    agent, plant = _task_agent(task, TASKS[task])
+    fast, general = _updates(agent, plant, monkeypatch)
+    assert_close(fast.free_energy, general.free_energy, FAST_PATH)
+    assert fast.terms.keys() == general.terms.keys()
+    for key in fast.terms:
+        assert_close(fast.terms[key], general.terms[key], FAST_PATH, msg=key)
+    for name, (mu_x, mu_v) in fast.beliefs.items():
+        assert_close(mu_x, general.beliefs[name][0], FAST_PATH, msg=name)
+        if mu_v is not None:
+            assert_close(mu_v, general.beliefs[name][1], FAST_PATH, msg=name)
+    if fast.action is not None:
+        assert_close(fast.action, general.action, FAST_PATH)
