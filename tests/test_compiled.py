@@ -15,6 +15,8 @@ traced graphs op by op.
 
 from __future__ import annotations
 
+import warnings
+
 import pytest
 import torch
 
@@ -246,3 +248,127 @@ def test_traced_update_under_inference_mode_equals_eager():
                 outs[mode] = agent.step(obs)
     assert_close(outs["traced"].free_energy, outs["eager"].free_energy, TOL)
     assert_close(outs["traced"].action, outs["eager"].action, TOL)
+
+
+def captured_tensor_joint(batch_size: int = 2):
+    """The tracking joint whose target likelihood is a lambda over a tensor it captures (no buffer, no parameter)."""
+    agent, plant = joint(batch_size, track=True)
+    scale = torch.tensor([[0.9]])
+    agent.units["arm"].likelihoods["target"].g = lambda x, v: scale * v[:, 0]
+    return agent, plant
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_compiled_update_of_a_lambda_over_a_captured_tensor_equals_eager(mode):
+    """A captured tensor is traced as a constant of the graph (it was a FakeTensor ``AssertionError``)."""
+    eager = trajectories(captured_tensor_joint, 8, "eager")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # compiled, not fallen back to eager
+        compiled = trajectories(captured_tensor_joint, 8, mode)
+    for key in ("mu_x/arm", "mu_v/arm", "action", "free_energy"):
+        assert_close(compiled[key], eager[key], TOL, msg=key)
+
+
+@pytest.mark.parametrize("mode", ["functional", pytest.param("compiled", marks=pytest.mark.slow)])
+def test_compiled_update_at_16_substeps_equals_eager(mode):
+    """The IE pair at 16 substeps: one graph of 16 unrolled substeps (inductor's memory planning recursed
+    too deep on such graphs)."""
+    build = lambda: ie_pair(2, substeps=16)  # noqa: E731
+    eager = trajectories(build, 3, "eager")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        compiled = trajectories(build, 3, mode)
+    for key in ("mu_x/intrinsic", "mu_x/extrinsic", "action", "free_energy"):
+        assert_close(compiled[key], eager[key], TOL, msg=key)
+
+
+class _Untraceable(torch.nn.Module):
+    """A prediction with data-dependent Python control flow: it runs eagerly but cannot be traced."""
+
+    def forward(self, x, v=None):
+        return x if bool((x > -10).all()) else -x
+
+
+def test_compile_falls_back_to_eager_with_one_warning():
+    """An update that cannot be traced runs eagerly after exactly one warning naming why; a bad call
+    raises its own error and leaves the compiled update on."""
+    with default_dtype("float64"):
+        eager_agent, eager_plant = joint(2)
+        agent, plant = joint(2)
+        for a in (eager_agent, agent):
+            a.units["arm"].likelihoods["proprio"].g = _Untraceable()
+        agent.compile_update(inductor=False)
+        with pytest.raises(ValueError, match="action map needs the observation"):
+            agent.step(inputs={"arm": {}})  # the trace fails, and so does the eager update: the call was bad
+        assert agent._compiled.eager_reason is None
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            compiled = rollout(agent, plant, 5, progress=False).last
+        expected = rollout(eager_agent, eager_plant, 5, progress=False).last
+    (message,) = [str(w.message) for w in caught]
+    assert "cannot be traced" in message and "runs eagerly from now on" in message
+    assert "_local_scalar_dense" in message or "data-dependent" in message  # the reason is named
+    assert_close(compiled.action, expected.action, TOL)
+    assert_close(compiled.free_energy, expected.free_energy, TOL)
+
+
+#: the rollout tasks whose traced update the default tier checks (each traces in a few seconds); the others are slow
+QUICK_TASKS = ["reach", "track", "deep_reach", "dynamic_inference", "depth_estimation", "reacher"]
+SLOW_TASKS = [
+    "affordances",
+    "circular_motion",
+    "human_body",
+    "keep_orientation",
+    "kinematic_tree",
+    "linear_motion",
+    "pick_and_place",
+    "random_reach",
+    "reach_avoid",
+    "sequence",
+    "tool_use",
+    "two_agents",
+]
+TASK_CASES = [
+    *[(task, "functional") for task in QUICK_TASKS],
+    *[pytest.param(task, "functional", marks=pytest.mark.slow) for task in SLOW_TASKS],
+    *[pytest.param(task, "compiled", marks=pytest.mark.slow) for task in [*QUICK_TASKS, *SLOW_TASKS, "tmaze"]],
+]
+
+
+#: tasks whose update cannot be traced, and why: they run eagerly after one warning
+FALLS_BACK = {"reacher": "integrator 'implicit' cannot be traced"}
+
+
+def task_trajectories(task: str, mode: str, steps: int = 4) -> tuple[dict, list[str]]:
+    """``steps`` of ``task``'s agent at batch 2 in float64 (``reach_avoid`` without its planner, whose plan
+    takes minutes), run eager, traced or compiled as ``compile=true`` does, and the warnings raised."""
+    from pcaif.progress import showing
+    from pcaif.runner import build_job, resolve_config
+    from pcaif.tasks import get_task
+
+    overrides = {"batch_size": 2, **({"planner.enabled": False} if task == "reach_avoid" else {})}
+    with default_dtype("float64"), showing(False), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cfg = resolve_config(task, overrides)
+        agent, plant = build_job(get_task(task)(cfg))
+        if mode != "eager":
+            agent.compile_update(**({"inductor": False} if mode == "functional" else {}))
+        rec = Recorder()
+        rollout(agent, plant, steps, seed=cfg.seed, callbacks=[rec], progress=False)
+    return rec.data, [str(w.message) for w in caught if "compile_update" in str(w.message)]
+
+
+@pytest.mark.parametrize("task, mode", TASK_CASES)
+def test_every_task_compiles_to_its_eager_update(task, mode):
+    """Every rollout task's agent, traced (or compiled), takes the eager steps: beliefs, action, energies;
+    only a task that cannot be traced warns, once."""
+    torch._dynamo.reset()
+    (eager, _), (compiled, warned) = task_trajectories(task, "eager"), task_trajectories(task, mode)
+    if task in FALLS_BACK:
+        assert len(warned) == 1 and FALLS_BACK[task] in warned[0], warned
+    else:
+        assert warned == []
+    assert compiled.keys() == eager.keys()
+    for key, value in eager.items():
+        if value.is_floating_point():
+            assert_close(compiled[key], value, TOL, msg=key)

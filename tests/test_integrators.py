@@ -9,7 +9,7 @@ Oracles, grouped:
   nonlinear IE pair; with causes and a ``cause_rate`` ``r`` the step is ``δ (I + δ R H)⁻¹ (D μ̃ − R ∂F/∂μ̃)``.
 * the paper's update: where Euler converges, both reach the same energy minimum; batch equals loop.
 * the IE arm (``Π_e`` 3, one substep, ``dt`` 0.3): Euler diverges, the implicit step reaches the ball.
-* error paths: unknown names, a bad ``hessian_every``, and the compiled path, which refuses the implicit step.
+* error paths: unknown names, a bad ``hessian_every``, and the compiled path, which falls back to the eager implicit step.
 * ``benchmarks/bench_stiffness.py``, smoke-run with tiny arguments.
 """
 
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import warnings
 from pathlib import Path
 
 import pytest
@@ -285,11 +286,19 @@ def test_unknown_integrator_names_the_valid_ones():
         LinearlyImplicitEuler(0)
 
 
-def test_compiled_update_refuses_the_implicit_integrator():
-    agent, inputs = stiff_prior(1.0, "implicit")
+def test_compiled_update_falls_back_to_eager_for_the_implicit_integrator():
+    """The implicit step cannot be traced: ``compile_update`` warns once, naming why, and the agent takes the
+    eager implicit steps, each multiplying the error by ``1 / (1 + δλ)``."""
+    agent, inputs = stiff_prior(30.0, "implicit")
     agent.compile_update(inductor=False)
-    with pytest.raises(NotImplementedError, match="cannot be traced or compiled"):
-        agent.step(inputs=inputs)
+    start = agent.units["u"].mu_x[:, 0].clone()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(3):
+            agent.step(inputs=inputs)
+    (message,) = [str(w.message) for w in caught]
+    assert "cannot be traced or compiled" in message and "runs eagerly" in message
+    assert_close(agent.units["u"].mu_x[:, 0], start / (1 + 3.0) ** 3, EXACT, "three implicit steps")
 
 
 # ----------------------------------------------------------------------------- the benchmark, smoke-run

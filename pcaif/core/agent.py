@@ -234,9 +234,12 @@ class Agent(ResizableBuffers):
         The same function as the eager path (:meth:`update_function`), with the ``substeps`` Euler steps
         of one plant step unrolled, traced into one graph of tensor ops, forward and gradient, and
         compiled to C++ by inductor. The first call pays the compilation (10–30 s); afterwards an update
-        costs tens of microseconds at batch 1. The trace fixes the agent's structure and Python settings;
-        tensors (beliefs, inputs, parameters, buffers) stay live, and a new shape, dtype, device, ``dt``,
-        ``dt_action`` or ``substeps`` traces again. After changing another Python setting, call this again.
+        costs tens of microseconds at batch 1. The trace fixes the agent's structure and Python settings,
+        and tensors that are neither parameters nor buffers (captured by a lambda); parameters, buffers,
+        beliefs and inputs stay live, and a new shape, dtype, device, ``dt``, ``dt_action`` or ``substeps``
+        traces again. After changing another Python setting, call this again. An update that cannot be
+        traced or compiled (the implicit integrator, Python reading a tensor's value) runs eagerly after
+        one warning that names the reason.
 
         Args:
             options: inductor options, over :data:`~pcaif.core.compiled.INDUCTOR_OPTIONS`.

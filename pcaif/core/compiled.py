@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +25,26 @@ MAX_GRAPHS = 8
 #: strides before the call). ``aot_inductor.allow_stack_allocation`` would be faster still (20 µs less at
 #: batch 1) but returns outputs that the next call overwrites.
 INDUCTOR_OPTIONS = {"cpp_wrapper": True, "memory_planning": True, "size_asserts": False}
+
+
+#: the recursion limit while inductor compiles: its memory planning recurses once per buffer of the graph, which
+#: for an IE arm unrolled over 16 substeps goes past Python's default 1000
+COMPILE_RECURSION_LIMIT = 100_000
+
+
+def _inductor(gm: torch.fx.GraphModule, examples: list[torch.Tensor], options: dict) -> Callable:
+    """``gm`` compiled by inductor with ``options``, under :data:`COMPILE_RECURSION_LIMIT`; if its memory
+    planning still recurses too deep, compiled again without it."""
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, COMPILE_RECURSION_LIMIT))
+    try:
+        return torch._inductor.compile(gm, examples, options=options)
+    except Exception as err:  # inductor wraps the RecursionError in its own error
+        if not options.get("memory_planning") or "RecursionError" not in f"{type(err).__name__}: {err}":
+            raise
+        return torch._inductor.compile(gm, examples, options={**options, "memory_planning": False})
+    finally:
+        sys.setrecursionlimit(limit)
 
 
 class _Bound(nn.Module):
@@ -60,7 +81,9 @@ class CompiledUpdate:
     (every substep unrolled, its autograd call included) with ``make_fx`` into one graph of tensor
     operations, forward and gradient together, whose inputs are the beliefs, the inputs, the action and
     the parameters and buffers of ``module`` it reads (swapped in by ``torch.func.functional_call``);
-    inductor compiles that graph to C++ (:data:`INDUCTOR_OPTIONS`). Later calls flatten their arguments,
+    inductor compiles that graph to C++ (:data:`INDUCTOR_OPTIONS`). The trace runs on the real tensors
+    (``tracing_mode="real"``), so that a tensor ``fn`` reads without its being a parameter or buffer (one
+    captured by a lambda likelihood) becomes a constant of the graph, fixed at its value when traced. Later calls flatten their arguments,
     look the graph up by their structure, shapes, dtypes, devices and ``static``, and call it: no Python
     runs between the kernels and no guards are evaluated, so a call costs tens of microseconds at batch 1.
 
@@ -77,6 +100,11 @@ class CompiledUpdate:
     No Python reads a value inside the graph: whether the arguments and the new beliefs and action are
     finite (:func:`~pcaif.core.update.finite_flags`) is one more output of it (:meth:`checked`).
 
+    When the trace or the compilation fails (Python that reads a tensor's value, the implicit integrator's
+    batched Hessian products, an inductor error), the call runs ``fn`` eagerly instead: if that raises too,
+    the call itself was bad and its error is raised; otherwise one warning names the reason
+    (:attr:`eager_reason`) and every later call runs eagerly, with the same results.
+
     Args:
         fn: ``fn(beliefs, inputs, action, static) -> Update``, pure: it changes none of its arguments.
         module: the module whose parameters and buffers ``fn`` reads.
@@ -90,6 +118,8 @@ class CompiledUpdate:
         self.inductor = inductor
         self.graphs: dict[tuple, _Graph] = {}
         self._warned = False
+        #: why the update runs eagerly (the error its trace or compilation raised), or ``None`` while it compiles
+        self.eager_reason: str | None = None
 
     def __call__(self, beliefs, inputs, action, static) -> Update:
         """``fn(beliefs, inputs, action, static)``."""
@@ -111,9 +141,14 @@ class CompiledUpdate:
                 else:
                     graph.state_seen = state
         if graph is None:
+            if self.eager_reason is not None:
+                return self._eager(beliefs, inputs, action, static)
             what = "compiling the update" if self.inductor else "tracing the update"
-            with phase(what if not self.graphs else f"{what} (graph {len(self.graphs) + 1})"):
-                graph = self._trace(action, structure, input_keys, flat, static)
+            try:
+                with phase(what if not self.graphs else f"{what} (graph {len(self.graphs) + 1})"):
+                    graph = self._trace(action, structure, input_keys, flat, static)
+            except Exception as err:  # noqa: BLE001 - any failure to trace or compile: the eager path decides
+                return self._fall_back(err, beliefs, inputs, action, static)
             self.graphs[key] = graph
             state = [d[n] for d, n in graph.state]
         out = graph.fn(*[flat[i] for i in graph.call_index], *state)
@@ -124,6 +159,27 @@ class CompiledUpdate:
         terms = dict(zip(graph.terms, it, strict=True))
         given_finite, new_finite = flags.tolist()
         return Update(new_beliefs, new_action, free_energy, terms), given_finite, new_finite
+
+    def _eager(self, beliefs, inputs, action, static) -> tuple[Update, bool, bool]:
+        """The eager update and its :func:`~pcaif.core.update.finite_flags` (what a graph returns)."""
+        update = self.bound.fn(beliefs, inputs, action, static)
+        new = flat_arguments(update.beliefs, {}, update.action)[0]
+        given_finite, new_finite = finite_flags(flat_arguments(beliefs, inputs, action)[0], new).tolist()
+        return update, given_finite, new_finite
+
+    def _fall_back(self, err: Exception, beliefs, inputs, action, static) -> tuple[Update, bool, bool]:
+        """After the trace or the compilation raised ``err``: the eager update. If that raises too, the call
+        was bad (a missing input, a wrong shape) and its error is raised, compiling stays on; if it runs, the
+        update cannot be compiled, and it runs eagerly from now on, after one warning naming ``err``."""
+        out = self._eager(beliefs, inputs, action, static)
+        reason = f"{type(err).__name__}: {str(err).strip().splitlines()[0] if str(err).strip() else 'no message'}"
+        self.eager_reason = reason
+        warnings.warn(
+            f"compile_update: the update cannot be {'compiled' if self.inductor else 'traced'} ({reason}); "
+            "it runs eagerly from now on (same results, eager speed)",
+            stacklevel=4,
+        )
+        return out
 
     def _trace(self, action, structure, input_keys, flat, static) -> _Graph:
         if len(self.graphs) >= MAX_GRAPHS and not self._warned:
@@ -155,13 +211,16 @@ class CompiledUpdate:
         # under ``torch.inference_mode()`` (the examples are cloned out of it); the graph runs without autograd
         with torch.inference_mode(False), torch.no_grad():
             examples = [t.detach() if not t.is_inference() else t.clone() for t in [*flat, *named.values()]]
-            gm = make_fx(update, tracing_mode="fake")(*examples)
+            gm = make_fx(update, tracing_mode="real")(*examples)
         # keep only the inputs the graph reads: most buffers (stored beliefs, sensor histories) are not
         placeholders = [node for node in gm.graph.nodes if node.op == "placeholder"]
         used = [i for i, node in enumerate(placeholders) if node.users]
         for node in placeholders:
             if not node.users:
                 gm.graph.erase_node(node)
+        for node in gm.graph.nodes:  # a real trace's values each come from their own fake mode: inductor makes its own
+            node.meta.pop("val", None)
+            node.meta.pop("tensor_meta", None)
         gm.recompile()
         call_index = [i for i in used if i < n_call]
         modules = dict(bound.named_modules())
@@ -171,7 +230,7 @@ class CompiledUpdate:
             module = modules[owner]
             state.append((module._parameters if attr in module._parameters else module._buffers, attr))
         if self.inductor:
-            fn = torch._inductor.compile(gm, [examples[i] for i in used], options=self.options)
+            fn = _inductor(gm, [examples[i] for i in used], self.options)
         else:
             fn = torch.no_grad()(gm)  # op by op: no autograd history through learnable parameters
         return _Graph(

@@ -92,8 +92,15 @@ class BodySpec:
 
     @property
     def depth(self) -> int:
-        """Number of links on the longest path from the base."""
-        return int(self.ancestors.sum(1).max())
+        """Number of links on the longest path from the base (counted over ``parents`` in Python, not from
+        ``ancestors``: a traced update reads it, and a tensor read there would be data-dependent)."""
+        counts = []
+        for link in range(len(self.parents)):
+            count = 0
+            while link != -1:
+                link, count = self.parents[link], count + 1
+            counts.append(count)
+        return max(counts)
 
     def leaves(self) -> list[int]:
         """Links without children (the tips of the branches)."""
