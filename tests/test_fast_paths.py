@@ -137,3 +137,33 @@ def test_task_update_equals_the_general_path(task, monkeypatch):
             assert_close(mu_v, general.beliefs[name][1], FAST_PATH, msg=name)
     if fast.action is not None:
         assert_close(fast.action, general.action, FAST_PATH)
+
+
+@pytest.mark.parametrize("shape", [(), (4,), (3, 1), (2, 3, 4)])
+def test_gaussian_energy_equals_its_closed_form(shape):
+    from pcaif.core.precision import Precision
+
+    g = torch.Generator().manual_seed(3)
+    eps = torch.randn(5, 2, 3, 4, generator=g)
+    value = torch.rand(shape, generator=g) + 0.2
+    pi = value.expand(eps.shape[1:])  # Π broadcast to one entry per error
+    expected = 0.5 * (pi * eps.square()).flatten(1).sum(1) - 0.5 * torch.log(pi).sum()
+    assert_close(Precision(value).energy(eps), expected, FAST_PATH)
+
+
+def test_position_force_puts_the_force_on_the_positions():
+    from pcaif.hierarchy.dynamics import position_force
+
+    g = torch.Generator().manual_seed(4)
+    x = torch.randn(2, 3, 5, 4, generator=g)
+    links = torch.tensor([4, 1, 4])  # a repeated link sums its forces
+    force = torch.randn(2, 3, 2, generator=g)
+    for entity in range(3):
+        expected = torch.zeros_like(x)
+        for n, link in enumerate(links.tolist()):
+            expected[:, entity, link, :2] += force[:, n]
+        assert_close(position_force(x, entity, force, links), expected, FAST_PATH)
+    every = torch.randn(2, 5, 2, generator=g)
+    expected = torch.zeros_like(x)
+    expected[:, 1, :, :2] = every
+    assert_close(position_force(x, 1, every), expected, FAST_PATH)

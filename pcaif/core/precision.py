@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -15,7 +17,7 @@ def as_float_tensor(value) -> torch.Tensor:
     return torch.as_tensor(value, dtype=torch.get_default_dtype())
 
 
-def gaussian_energy(eps: torch.Tensor, precision: torch.Tensor) -> torch.Tensor:
+def gaussian_energy(eps: torch.Tensor, precision: torch.Tensor, log_precision: torch.Tensor | None = None) -> torch.Tensor:
     r"""Energy of a Gaussian prediction error, per batch element.
 
     .. math:: E = \tfrac12 \varepsilon^T \Pi \varepsilon - \tfrac12 \ln|\Pi|
@@ -23,13 +25,15 @@ def gaussian_energy(eps: torch.Tensor, precision: torch.Tensor) -> torch.Tensor:
     Args:
         eps: prediction error ``(B, *E)``.
         precision: diagonal precision broadcastable to ``E`` (a scalar or any trailing shape).
+        log_precision: ``ln Π`` when the caller has it (a :class:`Precision` stores it), to save the log.
 
     Returns:
         ``(B,)`` energies.
     """
-    quad = 0.5 * (precision * eps.square()).flatten(1).sum(1)
-    count = eps[0].numel() // max(precision.numel(), 1)  # entries that share each precision value
-    return quad - 0.5 * count * torch.log(precision).sum()
+    log_precision = torch.log(precision) if log_precision is None else log_precision
+    quad = (eps.square() * (0.5 * precision)).flatten(1).sum(1)
+    count = math.prod(eps.shape[1:]) // max(precision.numel(), 1)  # entries that share each precision value
+    return quad - (0.5 * count) * log_precision.sum()
 
 
 class Precision(nn.Module):
@@ -76,7 +80,7 @@ class Precision(nn.Module):
         if eps.shape[1:] not in self._checked:
             self._check_shape(pi.shape, eps.shape[1:])
             self._checked.add(eps.shape[1:])
-        return gaussian_energy(eps, pi)
+        return gaussian_energy(eps, pi, self.log_value)
 
     def _check_shape(self, shape: torch.Size, error_shape: torch.Size) -> None:
         try:

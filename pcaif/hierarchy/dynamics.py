@@ -51,9 +51,11 @@ def position_force(x: torch.Tensor, entity: int, force: torch.Tensor, links: tor
     ``force (B, n, 2)`` added to the positions of ``links (n,)`` of ``entity`` (summed where a link repeats),
     or ``force (B, L, 2)`` on every link when ``links`` is ``None``. Written without in-place ops, so that
     ``torch.func.jvp`` can differentiate it."""
-    force = torch.cat([force, torch.zeros_like(force)], dim=-1)
-    ent = force if links is None else torch.zeros_like(x[:, entity]).index_add(1, links, force)
-    return torch.cat([torch.zeros_like(x[:, :entity]), ent.unsqueeze(1), torch.zeros_like(x[:, entity + 1 :])], dim=1)
+    force = torch.nn.functional.pad(force, (0, 2))  # (B, n, 4): no force on the orientations
+    if links is None:
+        links = torch.arange(x.shape[2], device=x.device)
+    rows = links if entity == 0 else links + entity * x.shape[2]  # the rows of entity's links in x.flatten(1, 2)
+    return torch.zeros_like(x).flatten(1, 2).index_add(1, rows, force).view_as(x)
 
 
 class ExtrinsicAttractor(nn.Module):
@@ -266,4 +268,6 @@ class SumDynamics(nn.Module):
         self.parts = nn.ModuleList(parts)
 
     def forward(self, x: torch.Tensor, v: torch.Tensor | None) -> torch.Tensor:
+        if len(self.parts) == 1:
+            return self.parts[0](x, v)
         return torch.stack([f(x, v) for f in self.parts]).sum(0)

@@ -135,8 +135,9 @@ class PlanarIE(nn.Module):
             ``(prediction, motion)``, both ``(B, E, L, 4)``.
         """
         (angles, x_e), (d_angles, d_x_e) = primals, tangents
-        parents = self.parent_frames(x_e)
-        d_parents = torch.cat([torch.zeros_like(d_x_e[..., :1, :]), d_x_e], dim=-2).index_select(-2, self.parent_index)
+        base = self.base.to(x_e).expand(*x_e.shape[:-2], 1, EXTRINSIC_DIM)
+        both = torch.stack([torch.cat([base, x_e], dim=-2), torch.cat([torch.zeros_like(base), d_x_e], dim=-2)])
+        parents, d_parents = both.index_select(-2, self.parent_index).unbind(0)  # the base does not move
         if self.weights is None:
             return rototranslate_jvp(angles, self.lengths.to(angles), parents, d_angles, None, d_parents)
         weights = self.weights.to(angles)
@@ -195,7 +196,8 @@ class IELink(nn.Module):
         mu_i, mu_e = beliefs[self.intrinsic][0], beliefs[self.extrinsic][0]
         if self.orders == 1:
             return self.ie(mu_i[:, 0], mu_e[:, 0])
-        pred, motion = jvp(self.ie, (mu_i[:, 0], mu_e[:, 0]), (mu_i[:, 1], mu_e[:, 1]))  # PlanarIE.jvp
+        (angles, d_angles), (frames, d_frames) = mu_i[:, :2].unbind(1), mu_e[:, :2].unbind(1)
+        pred, motion = jvp(self.ie, (angles, frames), (d_angles, d_frames))  # PlanarIE.jvp
         return torch.stack([pred, motion], dim=1)  # (B, 2, E, L, 4)
 
 

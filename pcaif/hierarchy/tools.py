@@ -80,13 +80,13 @@ def rototranslate_jvp(
         ``(T(θ, l)ᵀ x_parent, its derivative)``, both ``(…, 4)``.
     """
     c, s = torch.cos(angles), torch.sin(angles)
-    pc, ps, dpc, dps = parents[..., 2], parents[..., 3], d_parents[..., 2], d_parents[..., 3]
+    (px, py, pc, ps), (dpx, dpy, dpc, dps) = parents.unbind(-1), d_parents.unbind(-1)  # one op each, not four
     oc, os_ = c * pc - s * ps, s * pc + c * ps  # rotated orientation
     doc, dos = c * dpc - s * dps - d_angles * os_, s * dpc + c * dps + d_angles * oc  # its motion
-    dx, dy = d_parents[..., 0] + lengths * doc, d_parents[..., 1] + lengths * dos
+    dx, dy = dpx + lengths * doc, dpy + lengths * dos
     if d_lengths is not None:
         dx, dy = dx + d_lengths * oc, dy + d_lengths * os_
-    frame = torch.stack([parents[..., 0] + lengths * oc, parents[..., 1] + lengths * os_, oc, os_], dim=-1)
+    frame = torch.stack([px + lengths * oc, py + lengths * os_, oc, os_], dim=-1)
     return frame, torch.stack([dx, dy, doc, dos], dim=-1)
 
 
