@@ -167,3 +167,17 @@ def test_position_force_puts_the_force_on_the_positions():
     expected = torch.zeros_like(x)
     expected[:, 1, :, :2] = every
     assert_close(position_force(x, 1, every), expected, FAST_PATH)
+
+
+@pytest.mark.parametrize("orders", [1, 2, 3])
+def test_euler_step_equals_the_papers_update(orders):
+    from pcaif.core.generalized import shift
+    from pcaif.core.integrators import _descend
+
+    g = torch.Generator().manual_seed(5)
+    mu, grad = torch.randn(3, orders, 2, 4, generator=g), torch.randn(3, orders, 2, 4, generator=g)
+    dt, rate = 0.3, 0.7
+    expected = mu + dt * (shift(mu) - rate * grad)  # eq:hidden_update, the explicit Euler step
+    assert_close(_descend(mu.clone().requires_grad_(), grad, dt, rate), expected, FAST_PATH)
+    assert_close(_descend(mu, None, dt), mu + dt * shift(mu), FAST_PATH)
+    assert not _descend(mu.clone().requires_grad_(), grad, dt).requires_grad

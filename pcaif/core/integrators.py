@@ -200,9 +200,16 @@ def _flatten(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
 
 
 def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float = 1.0) -> torch.Tensor:
-    """``μ̃ + dt (D μ̃ − rate ∂F/∂μ̃)``, detached (``grad=None``: ``F`` does not depend on ``μ̃``)."""
-    grad = torch.zeros_like(mu) if grad is None else grad
-    return (mu + dt * (shift(mu) - rate * grad)).detach()
+    """``μ̃ + dt (D μ̃ − rate ∂F/∂μ̃)``, detached (``grad=None``: ``F`` does not depend on ``μ̃``).
+
+    Written as ``μ̃ − dt rate ∂F/∂μ̃``, then ``dt μ⁽ᵏ⁺¹⁾`` added to each order ``k`` (the shift): three tensor ops
+    instead of seven."""
+    with torch.no_grad():
+        mu = mu.detach()
+        new = mu.clone() if grad is None else torch.add(mu, grad, alpha=-dt * rate)
+        if mu.shape[1] > 1:
+            new[:, :-1].add_(mu[:, 1:], alpha=dt)
+    return new
 
 
 #: the integrators by name (read-only)
