@@ -15,7 +15,7 @@ import torch
 from common import EXACT, GRADCHECK, assert_close
 
 from pcaif.bodies import BodySettings, IEArmSettings, PostureSettings, build_ie_arm, start_at
-from pcaif.hierarchy import PlanarIE, PostureReach, bent_posture, sampled_posture
+from pcaif.hierarchy import PlanarIE, PostureReach, bent_posture, refined_posture, sampled_posture
 from pcaif.kinematics import chain, tree_forward_kinematics
 from pcaif.rollout import rollout
 
@@ -57,8 +57,66 @@ def test_sampled_posture_starts_at_the_candidate_that_reaches():
         :, -1
     ]
     limits = torch.tensor([[-math.pi, math.pi]] * 2, dtype=torch.float64)
-    start = sampled_posture(ie, [1], target[:, None], limits, solution, 16, torch.Generator().manual_seed(0))
+    start = sampled_posture(ie, [1], target[:, None], limits, solution, 16, torch.Generator().manual_seed(0), refine=0)
     assert_close(start, solution, EXACT)
+
+
+def _two_link_ik(target: torch.Tensor, l1: float, l2: float) -> torch.Tensor:
+    """Both closed-form solutions ``(B, 2, 2)`` (elbow ``+``, ``−``) of a 2-link chain: ``cos q₂ = (r² − l₁² − l₂²) /
+    (2 l₁ l₂)``, ``q₁ = atan2(y, x) − atan2(l₂ sin q₂, l₁ + l₂ cos q₂)``."""
+    r2 = (target**2).sum(-1, keepdim=True)
+    q2 = torch.acos((r2 - l1**2 - l2**2) / (2 * l1 * l2)) * torch.tensor([1.0, -1.0], dtype=target.dtype)  # (B, 2)
+    q1 = torch.atan2(target[:, 1:], target[:, :1]) - torch.atan2(l2 * torch.sin(q2), l1 + l2 * torch.cos(q2))
+    return torch.stack([q1, q2], dim=-1)
+
+
+# the IK refinement converges quadratically: 20 steps from 0.3 rad off reach float64 rounding (measured ~1e-15)
+IK_SOLVED = {"rtol": 0.0, "atol": 1e-9}
+
+
+def test_refined_posture_converges_to_the_closed_form_inverse_kinematics():
+    lengths = [1.0, 1.4]
+    ie = PlanarIE(chain(lengths)).double()
+    l1, l2 = ie.lengths.detach().tolist()
+    generator = torch.Generator().manual_seed(3)
+    radius = 0.6 + 1.6 * torch.rand(32, 1, generator=generator, dtype=torch.float64)  # inside the annulus [0.4, 2.4]
+    heading = 2 * math.pi * torch.rand(32, 1, generator=generator, dtype=torch.float64)
+    target = radius * torch.cat([torch.cos(heading), torch.sin(heading)], dim=1)  # (B, 2)
+    solution = _two_link_ik(target, l1, l2)[:, 0]  # the elbow-positive branch
+    start = solution + 0.3 * (2 * torch.rand(solution.shape, generator=generator, dtype=torch.float64) - 1)
+    limits = torch.tensor([[-4 * math.pi, 4 * math.pi], [0.0, math.pi]], dtype=torch.float64)
+    refined = refined_posture(ie, [1], target[:, None], limits, start, 20)
+    assert_close(refined, solution, IK_SOLVED)
+
+
+def test_refined_posture_stays_inside_the_limits_and_does_not_move_away_from_the_target():
+    lengths = [1.0, 1.0]
+    ie = PlanarIE(chain(lengths)).double()
+    limits = torch.tensor([[-math.pi, math.pi], [0.0, 0.5]], dtype=torch.float64)  # the elbow cannot fold enough
+    target = torch.tensor([[0.5, 0.5]], dtype=torch.float64)  # needs an elbow of about 2.4 rad
+    start = torch.tensor([[0.0, 0.25]], dtype=torch.float64)
+    ends = lambda q: tree_forward_kinematics(q, ie.lengths.detach(), chain(lengths).ancestors.double())[1][:, -1]  # noqa: E731
+    refined = refined_posture(ie, [1], target[:, None], limits, start, 20)
+    assert bool((refined >= limits[:, 0]).all() and (refined <= limits[:, 1]).all()), refined
+    assert float((ends(refined) - target).norm()) <= float((ends(start) - target).norm())
+    assert_close(refined[:, 1], torch.tensor([0.5], dtype=torch.float64), EXACT)  # pressed against the elbow's limit
+
+
+def test_sampled_posture_is_the_nearest_posture_that_reaches():
+    """Of the two exact solutions, the one nearer (in joint motion) to where the arm is, whatever sample was nearest."""
+    lengths = [1.0, 1.2]
+    ie = PlanarIE(chain(lengths)).double()
+    l1, l2 = ie.lengths.detach().tolist()
+    limits = torch.tensor([[-math.pi, math.pi]] * 2, dtype=torch.float64)
+    target = torch.tensor([[0.3, 1.5], [-1.2, 0.4], [0.9, -0.9]], dtype=torch.float64)
+    both = _two_link_ik(target, l1, l2)  # (B, 2, 2)
+    both = torch.atan2(torch.sin(both), torch.cos(both))  # inside the limits (±π)
+    for start in (torch.tensor([0.0, 0.0]), torch.tensor([1.0, 2.0]), torch.tensor([-1.0, -2.0])):
+        start = start.double()
+        motion = ((both - start) ** 2).mean(-1)  # (B, 2)
+        nearest = both[torch.arange(3), motion.argmin(1)]
+        found = sampled_posture(ie, [1], target[:, None], limits, start[None], 64, torch.Generator().manual_seed(0), start=start)
+        assert_close(found, nearest, IK_SOLVED)
 
 
 def _reach(targets, posture: bool, steps: int = 300) -> float:

@@ -29,6 +29,8 @@ from torch.func import jvp
 from .ie import PlanarIE
 
 MOTION_COST = 0.01  #: per rad² of mean joint motion, against a reach error (in reach units) squared: 1 rad ≈ 0.1 R
+REFINE_STEPS = 20  #: damped Gauss–Newton steps that take a sampled posture onto its targets
+REFINE_CANDIDATES = 16  #: the best sampled postures that are refined before the best of them is chosen
 
 __all__ = [
     "PostureAttractor",
@@ -37,6 +39,7 @@ __all__ = [
     "TrackVelocity",
     "bent_posture",
     "link_reach",
+    "refined_posture",
     "sampled_posture",
 ]
 
@@ -83,16 +86,22 @@ def sampled_posture(
     generator: torch.Generator,
     start: torch.Tensor | None = None,
     motion_cost: float = MOTION_COST,
+    refine: int = REFINE_STEPS,
 ) -> torch.Tensor:
     """Where each agent's potential posture starts: of ``candidates`` ``(N, L)`` and ``samples`` postures drawn
     uniformly inside ``limits`` ``(L, 2)`` (each clipped to ±π), the one whose links come closest to their
     targets ``(B, C', 2)`` (a sum of squared distances over the reach of each link), plus ``motion_cost``
     times the mean squared joint motion from ``start`` ``(L,)`` (radians): of two postures that reach, the
-    nearer one (the elbow that need not swing over).
+    nearer one (the elbow that need not swing over). With ``refine`` > 0 the ``REFINE_CANDIDATES`` best are
+    each taken onto their targets by ``refine`` damped Gauss–Newton steps (:func:`refined_posture`) and the
+    one of least cost among them is chosen: the nearest posture that reaches, not the nearest sample.
 
     Gradient descent on the reach error alone finds the nearest local minimum, and with joint limits that
     may be a posture pressed against a limit on the wrong side; starting from the best of a few hundred
-    postures (one batched forward kinematics) puts it in the right basin.
+    postures (one batched forward kinematics) puts it in the right basin. A sample is still off its target
+    by about the spacing of the samples, so comparing unrefined samples may pick the other elbow, and the
+    cause's gradient descent closes that gap slowly where the reach error is flat (``J ≈ 0`` in a
+    direction: near a stretched or folded posture); hence the refinement here.
 
     Returns:
         ``(B, L)`` radians.
@@ -100,13 +109,66 @@ def sampled_posture(
     lo, hi = limits[:, 0].clamp_min(-math.pi), limits[:, 1].clamp_max(math.pi)
     drawn = lo + torch.rand((samples, len(lo)), generator=generator, dtype=lo.dtype) * (hi - lo)
     postures = torch.cat([candidates.to(drawn), drawn])  # (N, L)
+    reach = torch.tensor([link_reach(ie, j) for j in links], dtype=postures.dtype)
+
+    def cost(theta, goal):  # (M, N, L), (M, C', 2) -> (M, N)
+        with torch.no_grad():
+            ends = ie.chain_from_angles(theta.to(ie.lengths))[..., :2][..., list(links), :].to(theta)  # (M, N, C', 2)
+            out = (((ends - goal.to(ends).unsqueeze(1)) / reach.unsqueeze(-1)) ** 2).sum((-1, -2))
+            if start is not None:
+                out = out + motion_cost * ((theta - start.to(theta)) ** 2).mean(-1)
+            return out
+
+    scores = cost(postures.unsqueeze(0), targets)  # (B, N)
+    if refine <= 0:
+        return postures[scores.argmin(dim=1)]
+    # the best few, each refined onto its targets, and of those the one of least cost: the nearest that reaches
+    best = scores.topk(min(REFINE_CANDIDATES, len(postures)), dim=1, largest=False).indices  # (B, M)
+    batch, m = best.shape
+    goal = targets.unsqueeze(1).expand(batch, m, *targets.shape[1:]).reshape(batch * m, *targets.shape[1:])
+    refined = refined_posture(ie, links, goal, limits, postures[best].reshape(batch * m, -1), refine).reshape(batch, m, -1)
+    return refined[torch.arange(batch), cost(refined, targets).argmin(dim=1)]
+
+
+def refined_posture(
+    ie: PlanarIE, links: Sequence[int], targets: torch.Tensor, limits: torch.Tensor, posture: torch.Tensor, steps: int
+) -> torch.Tensor:
+    r"""``steps`` damped Gauss–Newton (Levenberg–Marquardt) steps of the reach error ``ε(θ) = (x(θ)ⱼ − v) / R_j``
+    (:class:`PostureReach`'s) from ``posture`` ``(B, L)``, each clipped into ``limits`` ``(L, 2)``:
+
+    ``θ ← clip(θ − (JᵀJ + λ I)⁻¹ Jᵀ ε)``, ``J = ∂ε/∂θ`` (one jvp per joint), ``λ = 10⁻³ + |ε|²``,
+
+    the damping growing with the error (far from the target the step is a short gradient step, near it a
+    Newton step: quadratic convergence where ``J`` has full rank, and a bounded step where it has not).
+    A step that does not lower ``|ε|²`` is not taken (that agent keeps its posture). Without gradients:
+    it only chooses where the belief starts.
+
+    Returns:
+        ``(B, L)`` radians.
+    """
+    lo, hi = limits[:, 0].to(posture), limits[:, 1].to(posture)
+    reach = torch.tensor([link_reach(ie, j) for j in links], dtype=posture.dtype).unsqueeze(-1)  # (C', 1)
+    index = torch.tensor(list(links))
+    targets = targets.to(posture)
+
+    def error(theta):  # (B, L) -> (B, 2 C')
+        ends = ie.chain_from_angles(theta.to(ie.lengths))[..., :2].index_select(-2, index).to(theta)
+        return ((ends - targets) / reach).flatten(1)
+
+    eye = torch.eye(posture.shape[-1], dtype=posture.dtype)
+    theta = posture.detach().clone()
     with torch.no_grad():
-        ends = ie.chain_from_angles(postures.to(ie.lengths))[..., :2][:, list(links)]  # (N, C', 2)
-        reach = torch.tensor([link_reach(ie, j) for j in links], dtype=ends.dtype)
-        cost = (((ends.unsqueeze(0) - targets.to(ends).unsqueeze(1)) / reach.unsqueeze(-1)) ** 2).sum((-1, -2))  # (B, N)
-        if start is not None:
-            cost = cost + motion_cost * ((postures - start.to(postures)) ** 2).mean(-1)
-    return postures[cost.argmin(dim=1)]
+        for _ in range(steps):
+            eps = error(theta)
+            cols = [jvp(error, (theta,), (eye[j].expand_as(theta),))[1] for j in range(theta.shape[-1])]
+            jac = torch.stack(cols, dim=-1)  # (B, 2 C', L)
+            sq = (eps**2).sum(-1)  # (B,)
+            damping = (1e-3 + sq)[:, None, None] * eye
+            step = torch.linalg.solve(jac.mT @ jac + damping, (jac.mT @ eps.unsqueeze(-1))).squeeze(-1)
+            trial = torch.minimum(torch.maximum(theta - step, lo), hi)
+            better = (error(trial) ** 2).sum(-1) < sq
+            theta = torch.where(better.unsqueeze(-1), trial, theta)
+    return theta
 
 
 class PostureReach(nn.Module):
