@@ -18,9 +18,14 @@ the squared distance of the last posture's link from the target, the path's "act
 evenly spaced postures on a straight line in joint space), the clearance ``d`` of every link from every
 obstacle's edge at ``samples`` postures interpolated along each step (a contact, ``d < 0``, costs
 ``w_o``; a pass narrower than the margin ``m`` the smaller ``w_m``), and a penalty on steps longer than ``δ``, without which the descent can jump through an
-obstacle between two checked postures. Each Adam step is followed by a projection into the joint
-limits. The path is then checked four times as finely, and the best of each batch element is the one
-without contact, then with the smallest energy.
+obstacle between two checked postures. It descends in three stages, each path with its own Adam rate
+and stop (:meth:`PosturePlanner.descend`), every step projected into the joint limits: the final posture
+alone from every restart; every restart's whole path in ``K / coarse`` steps; then the ``keep`` best
+paths of each element, interpolated to ``K`` steps and polished with a rate that decays to zero. A path
+stops when its rate has been halved ``halvings`` times, each after ``patience`` steps without a relative
+improvement of ``tolerance``, and the work of a step is that of the paths still moving. The path is then
+checked four times as finely, and the best of each batch element is the one without contact, then with
+the smallest energy.
 
 :class:`PosturePath` is the dynamics of the intrinsic unit that follows it: its velocity prior moves
 the believed angles along the path at a given speed and pulls them back onto it.
@@ -28,6 +33,7 @@ the believed angles along the path at a given speed and pulls them back onto it.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Sequence
 
@@ -36,10 +42,11 @@ from torch import nn
 
 from ..kinematics.planar import closest_points_on_segments
 from ..progress import bar, phase
-from .constraints import link_obstacle_distances
 from .ie import PlanarIE
 
 __all__ = ["PosturePlan", "PosturePlanner", "PosturePath"]
+
+ADAM_BETAS, ADAM_EPS = (0.9, 0.999), 1e-8  #: the planner's Adam moments (torch.optim.Adam's defaults)
 
 
 @dataclasses.dataclass
@@ -76,13 +83,16 @@ class PosturePlanner:
         restarts: starting paths per batch element: the straight one, then ones bent at their middle by
             ``± spread`` (radians) on each joint in turn, then by random offsets of size ``spread``; each
             restart also starts its final posture from the start posture moved by its bend.
-        iters, lr: Adam steps and initial learning rate (radians), per stage.
+        iters, lr: the most Adam steps and the initial learning rate (radians), per stage.
         spread: size of the restarts' bends (radians).
         goal_weight, obstacle_weight, margin_weight, step_weight: ``w_g``, ``w_o``, ``w_m``, ``w_s``: a
             contact or a long step costs more than a missed target, which costs more than a narrow pass.
             A weak step penalty lets the contact term split a path that crosses an obstacle and stretch
             the step between the halves over it.
         seed: of the bends.
+        patience, tolerance, halvings: the stopping rule of each path's descent (:meth:`descend`): its rate
+            is halved after ``patience`` steps without a relative improvement of ``tolerance``, and it
+            stops after ``halvings`` halvings (at ``lr / 2^halvings``).
 
     Raises:
         ValueError: a radius ≤ 0, a negative margin, limits of the wrong shape or with lower ≥ upper, a bad
@@ -110,15 +120,23 @@ class PosturePlanner:
         margin_weight: float = 1e3,
         step_weight: float = 1e6,
         seed: int = 0,
+        patience: int = 5,
+        tolerance: float = 3e-3,
+        halvings: int = 5,
+        coarse: int = 4,
+        keep: int = 2,
     ):
         links = len(ie.body)
         if not -links <= link < links:
             raise ValueError(f"posture planner: link {link} is not a link of this {links}-link body")
-        for name, value in (("waypoints", waypoints), ("samples", samples), ("restarts", restarts), ("iters", iters)):
+        counts = (("waypoints", waypoints), ("samples", samples), ("restarts", restarts), ("iters", iters))
+        for name, value in (*counts, ("patience", patience), ("halvings", halvings), ("coarse", coarse), ("keep", keep)):
             if value < 1:
                 raise ValueError(f"posture planner: {name} must be >= 1, got {value}")
         if max_step <= 0:
             raise ValueError(f"posture planner: max_step must be > 0, got {max_step}")
+        if not 0 <= tolerance < 1:
+            raise ValueError(f"posture planner: tolerance must be in [0, 1), got {tolerance}")
         if (lower is None) != (upper is None):
             raise ValueError("posture planner: give both joint limits (lower and upper) or neither")
         self.limits = None
@@ -153,6 +171,8 @@ class PosturePlanner:
         )
         self.max_step, self.weights = max_step, (goal_weight, obstacle_weight, margin_weight, step_weight)
         self.seed = seed
+        self.patience, self.tolerance, self.halvings = patience, tolerance, halvings
+        self.coarse, self.keep = coarse, min(keep, restarts)
 
     def dense(self, path: torch.Tensor, samples: int) -> torch.Tensor:
         """``(N, K + 1, L)`` → ``(N, K · samples + 1, L)``: the postures checked for contact."""
@@ -161,19 +181,25 @@ class PosturePlanner:
         return torch.cat([steps.flatten(1, 2), path[:, -1:]], dim=1)
 
     def terms(
-        self, path: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor, samples: int | None = None
+        self,
+        path: torch.Tensor,
+        target: torch.Tensor,
+        obstacles: torch.Tensor,
+        samples: int | None = None,
+        max_step: float | None = None,
     ) -> dict[str, torch.Tensor]:
         """The energy's terms ``(N,)`` of paths ``(N, K + 1, L)`` for targets ``(N, 2)`` and obstacles ``(N, O, 2)``,
-        the obstacles checked at ``samples`` postures a step (default the planner's)."""
+        the obstacles checked at ``samples`` postures a step and steps longer than ``max_step`` penalised
+        (defaults: the planner's)."""
         n, points, links = path.shape
-        end = self.ie.chain_from_angles(path[:, -1])[:, self.link, :2]
+        end = self.segments(path[:, -1])[1][:, self.link]
         dense = self.dense(path, samples or self.samples)
         steps = (path[:, 1:] - path[:, :-1]).norm(dim=-1)  # (N, K)
         clearance = self.clearance(dense, obstacles)  # (N, P, L, O)
         return {
             "goal": (end - target).square().sum(-1),
             "action": (points - 1) * steps.square().sum(-1),
-            "long_steps": torch.relu(steps - self.max_step).square().sum(-1),
+            "long_steps": torch.relu(steps - (max_step or self.max_step)).square().sum(-1),
             "contact": torch.relu(-clearance).square().sum((1, 2, 3)),
             "narrow": torch.relu(self.margin - clearance).square().sum((1, 2, 3)),
             "clearance": clearance.amin((1, 2, 3)),
@@ -182,9 +208,28 @@ class PosturePlanner:
     def clearance(self, postures: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
         """``(N, P, L, O)``: distance from each link of ``postures (N, P, L)`` (the segment from its parent's
         end, or the base, to its end) to the edge of each obstacle ``(N, O, 2)``; negative inside it."""
-        frames = self.ie.chain_from_angles(postures)  # (N, P, L, 4)
-        dist = link_obstacle_distances(self.ie, frames, obstacles[:, None, None])  # (N, P, L, O)
+        starts, ends = self.segments(postures)  # (N, P, L, 2) each
+        point = obstacles[:, None, None]  # (N, 1, 1, O, 2)
+        _, closest = closest_points_on_segments(starts.unsqueeze(-2), ends.unsqueeze(-2), point)  # (N, P, L, O, 2)
+        dist = (closest - point).square().sum(-1).clamp_min(1e-12).sqrt()  # a norm with a gradient at 0
         return dist - self.radii.to(dist)
+
+    def segments(self, postures: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(starts, ends)``, each ``(…, L, 2)``: where each link of ``postures (…, L)`` begins (its parent's end,
+        or the base) and ends. For roto-translation kinematics in closed form, ``φ = φ₀ + A θ`` and
+        ``p = p₀ + A (l [cos φ, sin φ])`` (``A`` the ancestor-or-self matrix), which equals the
+        repeated transforms of :meth:`~pcaif.hierarchy.PlanarIE.chain_from_angles`; with learned
+        weights, those transforms."""
+        ie = self.ie
+        if ie.weights is not None:
+            frames = ie.chain_from_angles(postures)  # (…, L, 4)
+            return ie.parent_frames(frames)[..., :2], frames[..., :2]
+        ancestors, base = ie.body.ancestors.to(postures), ie.base.to(postures)
+        phi = postures @ ancestors.T + torch.atan2(base[3], base[2])  # (…, L)
+        steps = torch.stack([phi.cos(), phi.sin()], -1) * ie.lengths.to(postures).unsqueeze(-1)  # (…, L, 2)
+        ends = base[:2] + torch.einsum("jk,...kd->...jd", ancestors, steps)
+        starts = torch.cat([base[:2].expand_as(ends[..., :1, :]), ends], dim=-2).index_select(-2, ie.parent_index)
+        return starts, ends
 
     def energy(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         w_goal, w_obstacle, w_margin, w_step = self.weights
@@ -209,39 +254,98 @@ class PosturePlanner:
         clear = energy.masked_fill(contact, float("inf"))
         return torch.where(contact.all(0), energy.argmin(0), clear.argmin(0))
 
-    def descend(self, params: torch.Tensor, energy, progress=None) -> None:
-        """``iters`` Adam steps on ``energy(params).sum()`` (each batch element's energy is its own), with a
-        learning rate that decays linearly to zero, each followed by a projection into the joint limits;
-        ``progress``, a tqdm bar, is advanced by one a step."""
-        optimizer = torch.optim.Adam([params], lr=self.lr)
-        for i in range(self.iters):
-            optimizer.param_groups[0]["lr"] = self.lr * (1 - i / self.iters)  # decays to 0: a converged path
+    def descend(self, params: torch.Tensor, energy, progress=None, polish: bool = False) -> None:
+        """Adam on every row of ``params (N, …)`` in place, each row with its own learning rate and its own stop.
+
+        ``energy(theta, rows)`` gives the ``(n,)`` energies of the rows ``rows`` (indices) at ``theta (n, …)``; a
+        row's gradient is its own energy's. Each step is followed by a projection into the joint limits. A
+        row's rate starts at ``lr`` and is halved when its energy has not fallen below ``(1 − tolerance)`` times
+        its best for ``patience`` steps; after ``halvings`` halvings the row has converged and drops out of the
+        computation (the steps of the others cost only their rows). At most ``iters`` steps. With ``polish``,
+        instead, ``iters // 3`` steps from ``lr / 4`` decaying linearly to zero (a refinement of a converged
+        path that ends converged). ``progress``, a tqdm bar, is advanced by one a step.
+        """
+        iters, rate = (self.iters // 3 or 1, self.lr / 4) if polish else (self.iters, self.lr)
+        n, view = params.shape[0], (-1,) + (1,) * (params.dim() - 1)
+        (beta1, beta2), eps = ADAM_BETAS, ADAM_EPS
+        first, second = torch.zeros_like(params), torch.zeros_like(params)
+        lr = torch.full((n,), rate, dtype=params.dtype, device=params.device)
+        best = torch.full_like(lr, float("inf"))
+        stalled = torch.zeros(n, dtype=torch.long, device=params.device)
+        halved = torch.zeros_like(stalled)
+        rows = torch.arange(n, device=params.device)
+        for i in range(iters):
+            if polish:
+                lr.fill_(rate * (1 - i / iters))
+            theta = params.detach()[rows].requires_grad_(True)
+            e = energy(theta, rows)
             # the gradient of the path alone: the body's own parameters (learnable lengths) get none
-            (params.grad,) = torch.autograd.grad(energy(params).sum(), params)
-            optimizer.step()
-            if self.limits is not None:
-                with torch.no_grad():
-                    params.copy_(torch.maximum(torch.minimum(params, self.limits[1].to(params)), self.limits[0].to(params)))
+            (grad,) = torch.autograd.grad(e.sum(), theta)
+            m = first[rows] = beta1 * first[rows] + (1 - beta1) * grad
+            v = second[rows] = beta2 * second[rows] + (1 - beta2) * grad.square()
+            step = (m / (1 - beta1 ** (i + 1))) / ((v / (1 - beta2 ** (i + 1))).sqrt() + eps)
+            new = theta.detach() - lr[rows].view(view) * step
+            new = self._project(new)
+            with torch.no_grad():
+                params[rows] = new
+            e = e.detach()
+            improved = e < best[rows] - self.tolerance * best[rows].abs()
+            best[rows] = torch.minimum(best[rows], e)
+            stalled[rows] = torch.where(improved, 0, stalled[rows] + 1)
+            plateau = rows[stalled[rows] >= self.patience]
+            lr[plateau], stalled[plateau], halved[plateau] = 0.5 * lr[plateau], 0, halved[plateau] + 1
             if progress is not None:
                 progress.update()
+            rows = rows if polish else rows[halved[rows] < self.halvings]
+            if len(rows) == 0:
+                break
+
+    def _project(self, posture: torch.Tensor) -> torch.Tensor:
+        """``posture`` clamped into the joint limits (if any)."""
+        if self.limits is None:
+            return posture
+        return torch.maximum(torch.minimum(posture, self.limits[1].to(posture)), self.limits[0].to(posture))
 
     def _descend_paths(self, start, target, obstacles, progress) -> tuple[torch.Tensor, ...]:
-        """The two descents of :meth:`__call__`: the start ``(R · B, 1, L)`` and the rest of every restart's path
-        ``(R · B, K, L)``, and the targets and obstacles repeated for the restarts."""
+        """The three descents of :meth:`__call__`: returns the start ``(k · B, 1, L)`` and the rest ``(k · B, K, L)``
+        of the ``k = keep`` best restarts' paths of every element, and their targets and obstacles."""
         start, target, obstacles = (t.detach() for t in (start, target, obstacles))
-        targets, obs = target.repeat(self.restarts, 1), obstacles.repeat(self.restarts, 1, 1)
+        r, b = self.restarts, start.shape[0]
+        targets, obs = target.repeat(r, 1), obstacles.repeat(r, 1, 1)
         bends = self.bends(start)  # (R · B, L)
         # 1. the final posture alone (inverse kinematics with the obstacles and limits), from the start
         #    posture moved by each restart's bend, so that the restarts explore several final postures
-        final = (start.repeat(self.restarts, 1) + bends).requires_grad_(True)
-        self.descend(final, lambda th: self.energy(self.terms(th.unsqueeze(1), targets, obs)), progress)
-        # 2. the whole path, from the straight line to that posture bent at its middle
-        s = torch.linspace(0, 1, self.waypoints + 1, dtype=start.dtype, device=start.device)[:, None]
-        fixed = start.repeat(self.restarts, 1).unsqueeze(1)
-        free = fixed + s[1:] * (final.detach().unsqueeze(1) - fixed) + torch.sin(torch.pi * s[1:]) * bends.unsqueeze(1)
-        free.requires_grad_(True)
-        self.descend(free, lambda th: self.energy(self.terms(torch.cat([fixed, th], 1), targets, obs)), progress)
-        return fixed, free, targets, obs
+        final = start.repeat(r, 1) + bends
+        self.descend(final, lambda th, rows: self.energy(self.terms(th.unsqueeze(1), targets[rows], obs[rows])), progress)
+        # 2. every restart's path in coarse steps, from the straight line to that posture bent at its middle
+        fixed, steps = start.repeat(r, 1).unsqueeze(1), max(1, self.waypoints // self.coarse)
+        s = torch.linspace(0, 1, steps + 1, dtype=start.dtype, device=start.device)[1:, None]
+        free = fixed + s * (final.unsqueeze(1) - fixed) + torch.sin(torch.pi * s) * bends.unsqueeze(1)
+        self._descend_path(fixed, free, targets, obs, progress)
+        # 3. the best restarts of each element, in the path's own steps (linearly interpolated)
+        with torch.no_grad():  # contacts cost w_o in the energy: the lowest are the clear ones
+            energy = self.energy(self.terms(torch.cat([fixed, free], 1), targets, obs, max_step=self._coarse_step(free)))
+        kept = energy.view(r, b).argsort(dim=0)[: self.keep]  # (k, B)
+        rows = (kept * b + torch.arange(b, device=start.device)).flatten()  # (k · B,)
+        path = torch.cat([fixed[rows], free[rows]], 1).transpose(1, 2)  # (k · B, L, K_c + 1)
+        path = nn.functional.interpolate(path, size=self.waypoints + 1, mode="linear", align_corners=True).transpose(1, 2)
+        free = path[:, 1:].contiguous()
+        self._descend_path(fixed[rows], free, targets[rows], obs[rows], progress, polish=True)
+        return fixed[rows], free, targets[rows], obs[rows]
+
+    def _descend_path(self, fixed, free, targets, obs, progress, polish: bool = False) -> None:
+        """Descend the paths ``[fixed, free]`` in place, in their steps: a path of ``K_c`` steps (coarse) has
+        ``max_step`` scaled by ``K / K_c``, so that a step bounds the same stretch of joint space."""
+        max_step = self._coarse_step(free)
+
+        def energy(th, rows):
+            return self.energy(self.terms(torch.cat([fixed[rows], th], 1), targets[rows], obs[rows], max_step=max_step))
+
+        self.descend(free, energy, progress, polish)
+
+    def _coarse_step(self, free: torch.Tensor) -> float:
+        """``δ K / K_c`` for paths of ``K_c`` steps ``free (N, K_c, L)``."""
+        return self.max_step * self.waypoints / free.shape[1]
 
     @torch.enable_grad()
     def __call__(self, start: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> PosturePlan:
@@ -262,13 +366,14 @@ class PosturePlanner:
         what = (
             f"planning a path of postures ({b} scene{'s' if b > 1 else ''}, {self.restarts} restarts, {self.waypoints} waypoints)"
         )
-        with phase(what), bar(desc="planning", total=2 * self.iters, unit="iter") as steps:
+        total = 2 * self.iters + (self.iters // 3 or 1)
+        with phase(what), bar(desc="planning", total=total, unit="iter") as steps, _one_thread():
             fixed, free, targets, obs = self._descend_paths(start, target, obstacles, steps)
         with torch.no_grad():
             paths = torch.cat([fixed, free], 1)
             terms = self.terms(paths, targets, obs, samples=4 * self.samples)  # checked four times as finely
-            energy = self.energy(terms).view(self.restarts, b)
-            contact = (terms["clearance"] <= 0).view(self.restarts, b)
+            energy = self.energy(terms).view(self.keep, b)
+            contact = (terms["clearance"] <= 0).view(self.keep, b)
             best = self.select(energy, contact)
             pick = best * b + torch.arange(b, device=start.device)
             return PosturePlan(
@@ -277,6 +382,19 @@ class PosturePlanner:
                 reach_error=terms["goal"][pick].sqrt(),
                 energy=energy.flatten()[pick],
             )
+
+
+@contextlib.contextmanager
+def _one_thread():
+    """Run the planner's descents on one intra-op thread, then restore the count: its tensors are small
+    (some thousand postures), and on a 2-core machine two threads made the old planner 2.5 times slower
+    (11.1 s instead of 4.4 s for reach_avoid, idle), more under load."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 class PosturePath(nn.Module):
