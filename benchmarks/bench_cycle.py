@@ -27,6 +27,7 @@ writes ``benchmarks/results/<date>-cpu.json`` (``--quick``: one small task, eage
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from dataclasses import dataclass, field
@@ -150,11 +151,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
         f"{'row':15s} {'mode':9s} {'K':>2s} {'update ms':>9s} {'step ms':>8s} {'cycle ms':>8s} {'batch':>5s} "
         f"{'agent-steps/s':>13s} {'compile s':>9s}  reference ms (agent / cycle)"
     )
-    rows = []
+    rows, name_of_results = [], time.strftime("%Y-%m-%d") + ("-cpu-quick" if args.quick else "-cpu")
     for name in names:
         row = ROWS[name]
         big = 8 if args.quick else row.big_batch
+        load_before = [round(x, 2) for x in os.getloadavg()]
         small, large = measure(row, modes, 1, steps, rounds), measure(row, modes, big, big_steps, rounds)
+        load = {"load_before": load_before, "load_after": [round(x, 2) for x in os.getloadavg()]}
         for mode in modes:
             one, many = small[mode], large[mode]
             record = {
@@ -172,10 +175,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 "compile_s": one["compile_s"] + many["compile_s"],
                 "reference_agent_ms": row.reference_agent_ms,
                 "reference_cycle_ms": row.reference_cycle_ms,
+                **load,  #: the machine's load averages (1, 5, 15 min) around the row: shared machines slow everything
             }
             rows.append(record)
             print(_line(record), flush=True)
-    write_results(time.strftime("%Y-%m-%d") + ("-cpu-quick" if args.quick else "-cpu"), rows, steps=steps, rounds=rounds)
+        write_results(name_of_results, rows, steps=steps, rounds=rounds)  # after every row: a long run keeps what it measured
     return rows
 
 
