@@ -6,6 +6,8 @@ Tolerances, and why:
   hand-derived update) that differ only by floating-point rounding.
 * ``GRADCHECK`` (float64, eps 1e-6, atol 1e-5): finite differences, whose truncation error is O(eps²).
 * ``FLOAT32`` (1e-5): float32 results compared with a float32 recomputation of the same thing.
+* ``STEADY`` (float64, 1e-9): a linear system run to its steady state, against the steady state's closed form; the
+  transient left after the run (a few hundred time constants) is below 1e-12, so what remains is rounding.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import torch
 EXACT = {"rtol": 1e-10, "atol": 1e-10}
 GRADCHECK = {"eps": 1e-6, "atol": 1e-5, "rtol": 1e-4}
 FLOAT32 = {"rtol": 1e-5, "atol": 1e-5}
+STEADY = {"rtol": 1e-9, "atol": 1e-9}
 
 
 def assert_close(actual, expected, tol=EXACT, msg: str = "") -> None:

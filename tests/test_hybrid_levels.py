@@ -5,8 +5,11 @@ Oracles (float64):
 * conjugate Gaussian evidence, computed level by level and entry by entry with ``torch.distributions.Normal``:
   the first-order beliefs are set to the posterior of a pseudo-observation ``y ~ N(x', Λ⁻¹)`` of each level's
   entries (``P = Π + Λ``, ``μ' = (Π η' + Λ y) / P``), so every evidence is a Gaussian in ``y`` and
-  ``L_m = ln N(y; f_m, Π_m⁻¹ + Λ⁻¹) − ln N(y; η', Π⁻¹ + Λ⁻¹)``, with ``f_m = W_m x + b_m − x`` and
-  ``η' = Σ_m v_m f_m`` recomputed here from the intentions' matrices;
+  ``L_m = ln N(y; f_m, Π_m⁻¹ + Λ⁻¹) − ln N(y; η', Π⁻¹ + Λ⁻¹)``, with ``f_m = W_m x + b_m − x + V_m x'`` and
+  ``η' = Σ_m v_m f_m`` recomputed here from the intentions' matrices. ``V_m`` feeds the targets' velocity forward
+  (``V_ij = W_ij / (1 − W_ii)`` off the diagonal, written out here): the entries a target row reads are kept rows
+  (``V = 0`` there), whose posterior ``x'`` is computed first, so the oracle is the exact conjugate evidence of the
+  other rows given the targets' believed motion, as it is given the believed ``x``;
 * a Python loop over the levels calling :func:`reduced_log_evidence` on each level's own, unpadded tensors;
 * :class:`HybridUnit`, the single-unit hybrid unit, for a level that covers a whole unit.
 
@@ -35,10 +38,11 @@ from pcaif.hybrid import (
     level_entries,
     posture_intentions,
     reduced_log_evidence,
+    velocity_weights,
     with_stay,
 )
 from pcaif.kinematics.tree import chain
-from tests.common import EXACT, assert_close
+from tests.common import EXACT, STEADY, assert_close
 
 pytestmark = pytest.mark.usefixtures("float64_default")
 
@@ -55,7 +59,7 @@ LAMBDA = {
 }  #: pseudo-data precisions
 
 
-def level_specs() -> list[HybridLevel]:
+def level_specs(feed_forward: bool = True) -> list[HybridLevel]:
     """Three levels in two units, with different M (3, 2, 2) and n (2, 4, 2) and windows:
 
     * ``grip``: the self's last two joint angles (intrinsic), intentions open / closed / stay;
@@ -75,6 +79,7 @@ def level_specs() -> list[HybridLevel]:
             window=3,
             posterior_precision=PI_E + LAMBDA["reach"],
             entries=(slice(None), 2, slice(0, 2)),
+            feed_forward=feed_forward,
         ),
         HybridLevel(
             "elbow",
@@ -90,8 +95,9 @@ def level_specs() -> list[HybridLevel]:
 
 
 def ie_hierarchy(batch: int, extra_dynamics=None):
-    """The levels and the IE units of the chain (self and ball), the levels' dynamics in both units."""
-    levels = HybridLevels(level_specs(), SHAPES, batch_size=batch)
+    """The levels and the IE units of the chain (self and ball), the levels' dynamics in both units (with other
+    dynamics, a ``SumDynamics``, the reach level without feed-forward: a sum passes the 0th order alone)."""
+    levels = HybridLevels(level_specs(feed_forward=extra_dynamics is None), SHAPES, batch_size=batch)
     ie = PlanarIE(chain([1.0, 0.8, 0.5]))
     dyn_e = (
         levels.dynamics("extrinsic") if extra_dynamics is None else SumDynamics([levels.dynamics("extrinsic"), extra_dynamics])
@@ -110,8 +116,9 @@ def ie_hierarchy(batch: int, extra_dynamics=None):
 def level_problem(levels: HybridLevels, units: dict, seed: int, other=None):
     """Random 0th orders and ``v``; first orders set to the conjugate posterior of pseudo-data ``y`` at each level.
 
-    Returns the beliefs, ``v`` and, per level, ``(x, y, η', f (B, M, n), Π, Λ, Π_m)`` for the oracles.
-    ``other(x_unit)`` is extra dynamics of the extrinsic unit, added to ``η'`` and every ``f_m``.
+    Returns the beliefs, ``v`` and, per level, ``(x, y, η', f (B, M, n), Π, Λ, Π_m, f without V_m x')`` for the oracles.
+    ``other(x_unit)`` is extra dynamics of the extrinsic unit, added to ``η'`` and every ``f_m``; there is no
+    feed-forward then (as in :func:`ie_hierarchy`).
     """
     g = torch.Generator().manual_seed(seed)
     batch = levels.batch_size
@@ -122,24 +129,31 @@ def level_problem(levels: HybridLevels, units: dict, seed: int, other=None):
         beliefs[name] = (mu, None)
     probs = torch.zeros(batch, levels.count, max(levels.counts))
     per_level = {}
-    for i, spec in enumerate(level_specs()):
+    for i, spec in enumerate(level_specs(feed_forward=other is None)):
         m = spec.intentions.count
         probs[:, i, :m] = torch.softmax(torch.randn(batch, m, generator=g), -1)
         entries = level_entries(SHAPES[spec.unit], spec.entries)
         n = len(entries)
         x = beliefs[spec.unit][0][:, 0].reshape(batch, -1)[:, entries]  # (B, n)
         w, b = spec.intentions.weights, spec.intentions.biases
-        f = torch.einsum("mij,bj->bmi", w, x) + b - x.unsqueeze(1)  # (B, M, n): f_m = W_m x + b_m − x
+        f0 = torch.einsum("mij,bj->bmi", w, x) + b - x.unsqueeze(1)  # (B, M, n): W_m x + b_m − x
         if other is not None and spec.unit == "extrinsic":
-            f = f + other(beliefs["extrinsic"][0][:, 0], None).reshape(batch, -1)[:, entries].unsqueeze(1)
-        eta = (probs[:, i, :m].unsqueeze(-1) * f).sum(1)  # (B, n): η' (including the other dynamics)
+            f0 = f0 + other(beliefs["extrinsic"][0][:, 0], None).reshape(batch, -1)[:, entries].unsqueeze(1)
+        rate = 1 - w.diagonal(dim1=-2, dim2=-1)  # (M, n): k_i = 1 − W_ii
+        off = w - torch.diag_embed(w.diagonal(dim1=-2, dim2=-1))
+        v = off / torch.where(rate == 0, 1.0, rate).unsqueeze(-1) if spec.feed_forward else torch.zeros_like(w)
+        read = (v != 0).any(0).any(0)  # (n,) the entries whose x' a target row reads
+        assert not (v[:, read] != 0).any()  # they are kept rows: their x' comes first
         pi = (PI_I.reshape(-1)[entries] if spec.unit == "intrinsic" else torch.full((n,), PI_E)).expand(n)
         lam = torch.as_tensor(LAMBDA[spec.name]).expand(n)
         pi_m = pi.expand(m, n) if spec.reduced_precisions is None else torch.as_tensor(spec.reduced_precisions).expand(m, n)
         y = torch.randn(batch, n, generator=g)
-        mu1 = (pi * eta + lam * y) / (pi + lam)  # the conjugate posterior mean of x'
+        mu1 = (pi * (probs[:, i, :m].unsqueeze(-1) * f0).sum(1) + lam * y) / (pi + lam)  # exact on the kept rows
+        f = f0 + torch.einsum("mij,bj->bmi", v, mu1)  # f_m = W_m x + b_m − x + V_m x' (V reads kept rows only)
+        eta = (probs[:, i, :m].unsqueeze(-1) * f).sum(1)  # (B, n): η' (including the other dynamics)
+        mu1 = (pi * eta + lam * y) / (pi + lam)  # the conjugate posterior mean of x' (unchanged on the kept rows)
         beliefs[spec.unit][0][:, 1].view(batch, -1)[:, entries] = mu1  # a view: written into the beliefs
-        per_level[spec.name] = (x, y, eta, f, pi, lam, pi_m)
+        per_level[spec.name] = (x, y, eta, f, pi, lam, pi_m, f0)
     return beliefs, probs, per_level
 
 
@@ -161,13 +175,16 @@ def test_batched_evidence_equals_a_loop_and_each_levels_closed_form(with_other_d
     assert batched.shape == (3, 3, 3)
     for i, name in enumerate(levels.names):
         m = levels.counts[i]
-        x, y, eta, f, pi, lam, pi_m = per_level[name]
+        x, y, eta, f, pi, lam, pi_m, _ = per_level[name]
         closed = conjugate_evidence(y, eta, f, pi, lam, pi_m)
         looped = reduced_log_evidence((pi * eta + lam * y) / (pi + lam), pi + lam, eta, pi, f, pi_m)
         assert_close(batched[:, i, :m], closed, EXACT, msg=f"level {name} vs its closed form")
         assert_close(batched[:, i, :m], looped, EXACT, msg=f"level {name} vs the loop")
         assert (batched[:, i, m:] == 0).all()  # padding
     assert closed.abs().max() > 0.1  # the oracle is not trivially zero
+    if other is None:  # the feed-forward changes the reach level's evidence: the oracle would see it missing
+        x, y, eta, f, pi, lam, pi_m, f0 = per_level["reach"]
+        assert (conjugate_evidence(y, eta, f0, pi, lam, pi_m) - batched[:, 1, :2]).abs().max() > 0.1
 
 
 def test_the_units_dynamics_are_each_levels_full_prior():
@@ -176,8 +193,9 @@ def test_the_units_dynamics_are_each_levels_full_prior():
     beliefs, probs, per_level = level_problem(levels, units, seed=1)
     levels.probs = probs
     for unit in ("intrinsic", "extrinsic"):
-        x = beliefs[unit][0][:, 0]
-        got = units[unit].dynamics(x, None).reshape(2, -1)
+        dynamics = units[unit].dynamics
+        x = beliefs[unit][0][:, 0] if dynamics.window == 1 else beliefs[unit][0][:, :2]  # the reach level reads x'
+        got = dynamics(x, None).reshape(2, -1)
         want = torch.zeros_like(got)
         for spec in level_specs():
             if spec.unit == unit:
@@ -193,7 +211,8 @@ def test_a_level_over_a_whole_unit_is_the_hybrid_unit():
     probs = torch.softmax(torch.randn(4, 3, generator=g), -1)
     single = Unit("u", (3,), dynamics=intentions, dynamics_precision=Precision(1.3), cause_shape=(3,), batch_size=4)
     want = HybridUnit(single, "c", posterior_precision=2.0).log_evidence(single, mu_x, probs)
-    levels = HybridLevels([HybridLevel("c", "u", intentions, window=1, posterior_precision=2.0)], {"u": (3,)}, batch_size=4)
+    level = HybridLevel("c", "u", intentions, window=1, posterior_precision=2.0, feed_forward=False)  # as HybridUnit
+    levels = HybridLevels([level], {"u": (3,)}, batch_size=4)
     unit = Unit("u", (3,), dynamics=levels.dynamics("u"), dynamics_precision=Precision(1.3), batch_size=4)
     assert_close(levels.log_evidence({"u": unit}, {"u": (mu_x, None)}, probs.unsqueeze(1))[:, 0], want, EXACT)
 
@@ -327,6 +346,11 @@ def test_units_that_do_not_fit_the_levels_are_refused():
     unit = Unit("u", (3,), dynamics=small_posterior.dynamics("u"), dynamics_precision=Precision(1.0))
     with pytest.raises(ValueError, match="reduced posterior precision"):
         HybridAgent([unit], levels=small_posterior, dt=0.1)
+    follow = Intentions(torch.tensor([[[0.5, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]]), torch.zeros(1, 3))
+    moving = HybridLevels([spec(intentions=follow, entries=None)], {"u": (3,)})  # reads the target's x'
+    summed = Unit("u", (3,), dynamics=SumDynamics([moving.dynamics("u"), Attractor(0.0)]), dynamics_precision=Precision(1.0))
+    with pytest.raises(ValueError, match="unit 'u' has levels that feed their targets' velocity forward"):
+        HybridAgent([summed], levels=moving, dt=0.1)
 
 
 def test_a_bad_prior_changes_nothing():
@@ -388,7 +412,7 @@ def test_targets_are_read_as_given_by_the_other_entries_priors():
     weights[1, 0] = torch.tensor([0.4, 0.6])  # i(x)_self = x_self + 0.6 (x_ball − x_self)
     weights[1, 1] = torch.tensor([0.0, 0.9])  # the ball's own prior: f_ball = −0.1 x_ball
     follow = Intentions(weights, torch.zeros(2, 2))
-    plain = HybridLevel("a", "u", follow, window=1, posterior_precision=2.0)
+    plain = HybridLevel("a", "u", follow, window=1, posterior_precision=2.0, feed_forward=False)  # x alone
     levels = {t: HybridLevels([dataclasses.replace(plain, targets=t)], {"u": (2,)}, batch_size=3) for t in ((), (1,))}
     probs = torch.softmax(torch.randn(3, 1, 2, generator=torch.Generator().manual_seed(9)), -1)
     x = torch.randn(3, 2, generator=torch.Generator().manual_seed(10))
@@ -404,3 +428,46 @@ def test_targets_are_read_as_given_by_the_other_entries_priors():
     assert_close(grads[(1,)][1], grads[()][1], EXACT)  # the target's own prior is untouched
     with pytest.raises(ValueError, match="hybrid level 'a': targets must be distinct positions in its 2 entries"):
         HybridLevels([dataclasses.replace(plain, targets=(2,))], {"u": (2,)})
+
+
+# ---------------------------------------------------------------------- velocity feed-forward
+def test_velocity_weights_are_the_motion_of_each_entrys_target():
+    """``V_ij = W_ij / (1 − W_ii)`` off the diagonal: a copy at gain k moves with its target's whole velocity, a
+    posture and a kept entry with none; a drift row (``W_ii = 1`` reading another entry) has no target and is refused."""
+    copy_at = torch.eye(4).expand(2, 4, 4).clone()  # stay; the self's hand toward the ball's at gain 0.3
+    copy_at[1, :2] = torch.cat([0.7 * torch.eye(2), 0.3 * torch.eye(2)], 1)
+    want = torch.zeros(2, 4, 4)
+    want[1, 0, 2] = want[1, 1, 3] = 1.0  # x'_self = x'_ball + 0.3 (x_ball − x_self)
+    assert_close(velocity_weights(copy_at), want, EXACT)
+    posture = posture_intentions(torch.tensor([[0.5, NAN]]), gain=0.4).weights
+    assert (velocity_weights(posture) == 0).all()
+    drift = torch.eye(2).unsqueeze(0).clone()
+    drift[0, 0, 1] = 0.5
+    with pytest.raises(ValueError, match="W_ii = 1 reads other entries"):
+        velocity_weights(drift)
+    with pytest.raises(ValueError, match="hybrid level 'a': .*no target to move with \\(or give feed_forward=False\\)"):
+        HybridLevels([spec(intentions=Intentions(drift, torch.zeros(1, 2)))], {"u": (3,)})
+
+
+def test_a_moving_target_is_tracked_with_the_closed_form_lag():
+    """One entry follows another observed moving at a constant ``u`` (``x'_s = k (x_t − x_s)``, plus ``x'_t`` with the
+    feed-forward). The steady lag of a first-order tracker is ``u / k``; fed forward, only the part of ``u`` the target's
+    believed motion misses is left, ``(u − μ'_t) / k`` with ``μ'_t = Λ u / (Λ + Π)`` (the seen velocity at ``Λ``
+    against the target's own "no motion" prior at ``Π``): ``u Π / (k (Λ + Π))``."""
+    from pcaif import Likelihood
+
+    k, u, dt, lam, pi = 0.8, 0.3, 0.1, 5.0, 1.0
+    lags = {}
+    for feed_forward in (False, True):
+        follow = Intentions(torch.tensor([[[1 - k, k], [0.0, 1.0]]]), torch.zeros(1, 2))
+        level = HybridLevel("follow", "u", follow, window=5, posterior_precision=pi, feed_forward=feed_forward)
+        levels = HybridLevels([level], {"u": (2,)})
+        seen = Likelihood(lambda x, v: x[:, 1:2], Precision(lam), linear=True)  # the target's position and velocity
+        unit = Unit("u", (2,), dynamics=levels.dynamics("u"), dynamics_precision=Precision(pi), likelihoods={"o": seen})
+        agent = HybridAgent([unit], levels=levels, dt=dt)
+        for t in range(600):
+            agent.step(inputs={"u": {"o": torch.tensor([[[u * dt * (t + 1)], [u]]])}})
+        lags[feed_forward] = unit.mu_x[0, 0, 1] - unit.mu_x[0, 0, 0]
+        assert_close(unit.mu_x[0, 1, 0], torch.tensor(u), STEADY)  # the follower moves at the target's speed
+    assert_close(lags[False], torch.tensor(u / k), STEADY)
+    assert_close(lags[True], torch.tensor(u * pi / (k * (lam + pi))), STEADY)

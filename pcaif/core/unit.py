@@ -199,7 +199,9 @@ class Unit(ResizableBuffers):
         init_state: initial 0th order, broadcastable to ``S`` (higher orders start at 0). Default zeros.
         dynamics: ``f(x, v) -> (B, *S)``; ``None`` leaves the higher orders free. A callable with an attribute
             ``order = n > 1`` is an ``n``-th order equation: it takes ``x (B, n, *S)``, the first ``n`` orders, and
-            returns the ``n``-th (:func:`generalized_prediction` with ``window = n``).
+            returns the ``n``-th (:func:`generalized_prediction` with ``window = n``). An attribute ``window = n + 1``
+            makes it read the ``n``-th order too, as an input read as given (e.g. a target's believed velocity fed
+            forward into a first-order equation); the default is ``window = order``.
         dynamics_precision: ``Πₓ`` (required with ``dynamics``).
         likelihoods: ``{modality: Likelihood}``.
         prior_x, prior_v: optional :class:`Prior` over states and causes.
@@ -244,6 +246,11 @@ class Unit(ResizableBuffers):
         dynamics_order = getattr(dynamics, "order", 1)
         if not isinstance(dynamics_order, int) or dynamics_order < 1:
             raise ValueError(f"unit '{name}': dynamics.order must be an integer >= 1, got {dynamics_order!r}")
+        dynamics_window = getattr(dynamics, "window", dynamics_order)
+        if dynamics_window not in (dynamics_order, dynamics_order + 1):
+            raise ValueError(
+                f"unit '{name}': dynamics.window must be dynamics.order or dynamics.order + 1, got {dynamics_window!r}"
+            )
         if dynamics is not None and (orders < dynamics_order + 1 or dynamics_precision is None):
             raise ValueError(
                 f"unit '{name}': dynamics of order {dynamics_order} need orders >= {dynamics_order + 1} and a "
@@ -261,6 +268,7 @@ class Unit(ResizableBuffers):
         self.cause_rate = cause_rate
         self.dynamics = dynamics
         self.dynamics_order = dynamics_order
+        self.dynamics_window = dynamics_window
         self.dynamics_precision = dynamics_precision
         self.likelihoods = nn.ModuleDict(dict(likelihoods or {}))
         self.prior_x = prior_x
@@ -348,8 +356,8 @@ class Unit(ResizableBuffers):
         for modality, lik in self.likelihoods.items():
             terms[f"lik_{modality}"] = lik.precision.energy(self.observation_error(modality, mu_x, mu_v, inputs))
         if self.dynamics is not None:
-            n = self.dynamics_order
-            f = generalized_prediction(self.dynamics, mu_x, mu_v, self.orders - n, window=None if n == 1 else n)
+            n, w = self.dynamics_order, self.dynamics_window
+            f = generalized_prediction(self.dynamics, mu_x, mu_v, self.orders - n, window=None if w == 1 else w)
             terms["dynamics"] = self.dynamics_precision.energy(mu_x[:, n:] - f)  # (B, K-n, *S) errors
         for name, con in self.constraints.items():
             terms[f"con_{name}"] = con.precision.energy(con.error(beliefs))

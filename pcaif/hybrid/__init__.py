@@ -19,9 +19,10 @@ from .agent import HybridAgent, WindowListener
 from .cause import CategoricalCause
 from .intentions import posture_intentions, stay_intention, with_stay
 from .interface import HybridInterface
-from .levels import HybridLevel, HybridLevels, LevelDynamics, level_entries
+from .levels import HybridLevel, HybridLevels, LevelDynamics, level_entries, velocity_weights
 from .planner import WindowPlanner
 from .reduction import combine_evidence, model_comparison, reduced_log_evidence, reduced_posterior
+from .settings import PlanSettings
 from .unit import HybridUnit
 
 __all__ = [
@@ -32,6 +33,7 @@ __all__ = [
     "HybridLevels",
     "HybridUnit",
     "LevelDynamics",
+    "PlanSettings",
     "WindowListener",
     "WindowPlanner",
     "combine_evidence",
@@ -41,5 +43,6 @@ __all__ = [
     "reduced_log_evidence",
     "reduced_posterior",
     "stay_intention",
+    "velocity_weights",
     "with_stay",
 ]

@@ -15,6 +15,19 @@ tensors with a leading level axis ``(B, Lv, M, n)``, whatever unit each level be
 padded to the largest ``M`` and ``n`` (padded entries have ``μ' = η' = f = 0`` and unit precisions, so
 they add exactly 0; padded intentions get ``L = 0`` and ``ln H = −∞``, so ``v = 0`` there).
 
+**Moving targets** (``HybridLevel(feed_forward=True)``, the default). Entry ``i`` of an intention relaxes toward a
+target that moves when the entries it reads move, ``i_m(x)_i − x_i = k_i (ρ_i(x) − x_i)``; in generalised coordinates
+the flow that tracks it without lag is ``x'_i = ρ'_i + k_i (ρ_i − x_i)``, so the reduced priors are
+
+.. math:: f⁽ⁱ⁾_m(x, x') = W⁽ⁱ⁾_m x + b⁽ⁱ⁾_m − x + V⁽ⁱ⁾_m x', \qquad V_{ij} = W_{ij} / (1 − W_{ii})\ (j ≠ i)
+
+(:func:`velocity_weights`): the self's hand toward the ball's moves with the ball's believed velocity as well. The
+targets' ``x'`` is read as given, as their ``x`` is: the unit's prior sends it no gradient, and ``eq:log_ev`` is the
+exact evidence of the other entries' ``x'`` given the targets' believed motion (a kept target's own reduced priors
+are the same in every model, so it adds nothing). A first-order tracker of a target moving at ``u`` lags by
+``u / k``; fed forward, by the part of ``u`` its believed motion misses. The unit passes ``[x, x']`` to such dynamics
+(``Unit``'s ``dynamics.window = 2``), so they must be the unit's whole dynamics.
+
 Other dynamics may act on a level's entries too (``SumDynamics([levels.dynamics(unit), attractor])``):
 the evidence is computed against the unit's whole dynamics ``f_u(x)``, the reduced model ``m`` of level
 ``i`` replacing its mixture ``Σ_m v_m f_m`` by ``f_m`` and keeping the rest, ``f_u − η'⁽ⁱ⁾ + f⁽ⁱ⁾_m``.
@@ -37,7 +50,7 @@ from ..core.unit import Beliefs, Unit
 from ..discrete.model import NORMALISATION_ATOL
 from .reduction import reduced_log_evidence
 
-__all__ = ["HybridLevel", "HybridLevels", "LevelDynamics", "level_entries"]
+__all__ = ["HybridLevel", "HybridLevels", "LevelDynamics", "level_entries", "velocity_weights"]
 
 
 @dataclasses.dataclass
@@ -65,6 +78,9 @@ class HybridLevel:
             the unit's prior sends no gradient from those entries' reduced priors to the targets' beliefs (as
             :class:`~pcaif.hierarchy.ExtrinsicAttractor`'s ``detach_target``: the agent does not explain a hand
             lagging behind a ball by believing the ball nearer the hand). The values, and the evidence, are unchanged.
+        feed_forward: each reduced prior also moves with its target, ``f_m = i_m(x) − x + V_m x'`` (see
+            :func:`velocity_weights`): an intention toward a moving target tracks it without lag. ``False``: the
+            plain ``i_m(x) − x``. Intentions whose targets are fixed (postures, "stay") are the same either way.
     """
 
     name: str
@@ -77,6 +93,7 @@ class HybridLevel:
     reduced_precisions: float | torch.Tensor | None = None
     max_speed: float | None = None
     targets: Sequence[int] = ()
+    feed_forward: bool = True
 
 
 def level_entries(state_shape: Sequence[int], entries: Any) -> torch.Tensor:
@@ -93,6 +110,28 @@ def level_entries(state_shape: Sequence[int], entries: Any) -> torch.Tensor:
     if flat.numel() == 0 or flat.unique().numel() != flat.numel():
         raise ValueError(f"entries must select at least one entry, each once; got {flat.tolist()}")
     return flat
+
+
+def velocity_weights(weights: torch.Tensor) -> torch.Tensor:
+    r"""``V (…, n, n)``: how each entry's intention moves with the motion of the entries it reads, from ``W (…, n, n)``.
+
+    Entry ``i`` of a linear intention ``i(x) = W x + b`` relaxes toward a target at the rate ``k_i = 1 − W_ii``:
+    ``i(x)_i − x_i = k_i (ρ_i(x) − x_i)`` with ``ρ_i(x) = (Σ_{j≠i} W_ij x_j + b_i) / k_i``, a point that moves when the
+    entries it reads move. In generalised coordinates the flow that tracks a moving target without lag is
+    ``x'_i = ρ'_i + k_i (ρ_i − x_i)``, and ``ρ'_i = Σ_{j≠i} (W_ij / k_i) x'_j``: so ``V_ij = W_ij / k_i`` off the
+    diagonal, 0 on it and on the rows that do not move (``k_i = 0``: "stay", kept entries). A fixed target (a
+    posture: ``W`` diagonal) has ``V = 0``.
+
+    Raises:
+        ValueError: a row with ``W_ii = 1`` that reads other entries (a drift, not an attractor: no target to track).
+    """
+    diagonal = weights.diagonal(dim1=-2, dim2=-1)  # (…, n)
+    off = weights - torch.diag_embed(diagonal)
+    rate = 1.0 - diagonal
+    still = rate == 0
+    if (still & (off != 0).any(-1)).any():
+        raise ValueError("velocity_weights: a row with W_ii = 1 reads other entries, so it has no target to move with")
+    return torch.where(still.unsqueeze(-1), torch.zeros_like(off), off / torch.where(still, 1.0, rate).unsqueeze(-1))
 
 
 class HybridLevels(ResizableBuffers):
@@ -189,6 +228,7 @@ class HybridLevels(ResizableBuffers):
         """Intentions ``W (Lv, M, n, n)``, ``b (Lv, M, n)``, the precisions and the initial ``ln H`` ``(Lv, M)``, padded."""
         dtype, count, m, n = torch.get_default_dtype(), len(levels), max(self.counts), max(self.sizes)
         weights, biases = torch.zeros(count, m, n, n, dtype=dtype), torch.zeros(count, m, n, dtype=dtype)
+        velocity = torch.zeros(count, m, n, n, dtype=dtype)
         posterior = torch.ones(count, n, dtype=dtype)
         reduced, has_reduced = torch.ones(count, m, n, dtype=dtype), torch.zeros(count, dtype=torch.bool)
         log_prior = torch.full((count, m), -math.inf, dtype=dtype)
@@ -200,6 +240,11 @@ class HybridLevels(ResizableBuffers):
             if w.shape != (k, size, size):
                 raise ValueError(f"hybrid level '{lv.name}': intentions act on {w.shape[1]} entries, its entries are {size}")
             weights[i, :k, :size, :size], biases[i, :k, :size] = w, b
+            if lv.feed_forward:
+                try:
+                    velocity[i, :k, :size, :size] = velocity_weights(w)
+                except ValueError as err:
+                    raise ValueError(f"hybrid level '{lv.name}': {err} (or give feed_forward=False)") from None
             posterior[i, :size] = self._positive(lv, "posterior_precision", lv.posterior_precision, (size,))
             if lv.reduced_precisions is not None:
                 reduced[i, :k, :size] = self._positive(lv, "reduced_precisions", lv.reduced_precisions, (k, size))
@@ -210,6 +255,8 @@ class HybridLevels(ResizableBuffers):
             given[i, :size, :size] = self._given(lv, size)
         self.register_buffer("weights", weights)
         self.register_buffer("biases", biases)
+        self.register_buffer("velocity", velocity)  # (Lv, M, n, n): V_m, 0 without feed-forward
+        self.moves_with_target = (velocity != 0).flatten(1).any(-1).tolist()  # (Lv,) which levels read x'
         self.register_buffer("posterior_precision", posterior)
         self.register_buffer("reduced_precision", reduced)
         self.register_buffer("has_reduced", has_reduced)
@@ -268,6 +315,11 @@ class HybridLevels(ResizableBuffers):
                 raise ValueError(f"hybrid levels: unit '{u}' needs first-order dynamics with a dynamics_precision")
             if not _contains(unit.dynamics, self, u):
                 raise ValueError(f"hybrid levels: the dynamics of unit '{u}' do not include levels.dynamics('{u}')")
+            if _reads_velocity(unit.dynamics, self, u) > unit.dynamics_window:
+                raise ValueError(
+                    f"hybrid levels: unit '{u}' has levels that feed their targets' velocity forward; they need "
+                    f"levels.dynamics('{u}') as the unit's whole dynamics (or feed_forward=False on its levels)"
+                )
         pi = self._prior_precision(units)  # (Lv, n)
         reduced = torch.where(self.has_reduced[:, None, None], self.reduced_precision, pi.unsqueeze(1))
         bad = ((self.posterior_precision.unsqueeze(1) + reduced - pi.unsqueeze(1)) <= 0).flatten(1).any(-1)
@@ -371,10 +423,12 @@ class HybridLevels(ResizableBuffers):
         pi = self._flat(values)[self.index]
         return torch.where(self.entry_mask, pi, torch.ones_like(pi))
 
-    def attractors(self, x: torch.Tensor) -> torch.Tensor:
-        """``f⁽ⁱ⁾_m(x) = W⁽ⁱ⁾_m x + b⁽ⁱ⁾_m − x`` for all levels at once: ``x (B, Lv, n)`` → ``(B, Lv, M, n)``, 0 on
-        padding, capped at each level's ``max_speed``."""
+    def attractors(self, x: torch.Tensor, velocity: torch.Tensor | None = None) -> torch.Tensor:
+        """``f⁽ⁱ⁾_m(x) = W⁽ⁱ⁾_m x + b⁽ⁱ⁾_m − x + V⁽ⁱ⁾_m x'`` for all levels at once: ``x``, ``x' (B, Lv, n)`` →
+        ``(B, Lv, M, n)``, 0 on padding, capped at each level's ``max_speed`` (``x'`` ``None``: no feed-forward)."""
         f = torch.einsum("lmij,blj->blmi", self.weights.to(x), x) + self.biases.to(x) - x.unsqueeze(2)
+        if velocity is not None:
+            f = f + torch.einsum("lmij,blj->blmi", self.velocity.to(x), velocity)
         return _cap(f * self.entry_mask.unsqueeze(1).to(f), self.max_speed.to(f))
 
     def log_evidence(
@@ -395,7 +449,7 @@ class HybridLevels(ResizableBuffers):
         probs = self.probs if probs is None else probs
         x = self._gather(self._flat({u: beliefs[u][0][:, 0] for u in self.unit_names}))  # (B, Lv, n)
         mu = self._gather(self._flat({u: beliefs[u][0][:, 1] for u in self.unit_names}))  # (B, Lv, n)
-        f = self.attractors(x)  # (B, Lv, M, n)
+        f = self.attractors(x, mu)  # (B, Lv, M, n): the targets' x' read as given, as x is
         other = self._other_dynamics(units, beliefs, f)  # (B, Lv, n): the rest of the unit's dynamics
         eta = torch.einsum("blm,blmi->bli", probs.to(f), f) + other  # (B, Lv, n): η' = Σ_m v_m f_m + the rest
         pi = self._prior_precision(units).to(x)
@@ -468,11 +522,16 @@ class LevelDynamics(nn.Module):
         self.unit = unit
         ids = [i for i, k in enumerate(levels.level_unit.tolist()) if levels.unit_names[k] == unit]
         self.register_buffer("level_ids", torch.tensor(ids))
+        #: 2 when a level feeds its targets' velocity forward: the unit passes ``[x, x']`` (``Unit``'s ``dynamics.window``)
+        self.window = 2 if any(levels.moves_with_target[i] for i in ids) else 1
 
     def forward(self, x: torch.Tensor, v: torch.Tensor | None = None) -> torch.Tensor:
         lv = self.levels
         ids = self.level_ids.to(lv.local_index.device)
         local, mask = lv.local_index[ids], lv.entry_mask[ids]  # (Lu, n)
+        velocity = None
+        if self.window == 2:  # x (B, 2, *S): the state and its motion, the motion read as given
+            x, velocity = x[:, 0], x[:, 1].detach().reshape(x.shape[0], -1)[:, local]  # (B, Lu, n)
         flat = x.reshape(x.shape[0], -1)  # (B, n_u)
         xl = flat[:, local]  # (B, Lu, n)
         weights = lv.weights[ids].to(x)  # (Lu, M, n, n)
@@ -482,7 +541,10 @@ class LevelDynamics(nn.Module):
             w_x = w_x + torch.einsum("lmij,blj->blmi", weights * given, xl.detach())
         else:
             w_x = torch.einsum("lmij,blj->blmi", weights, xl)
-        f = _cap(w_x + lv.biases[ids].to(x) - xl.unsqueeze(2), lv.max_speed[ids].to(x))  # padded entries stay 0
+        f = w_x + lv.biases[ids].to(x) - xl.unsqueeze(2)
+        if velocity is not None:
+            f = f + torch.einsum("lmij,blj->blmi", lv.velocity[ids].to(x), velocity)
+        f = _cap(f, lv.max_speed[ids].to(x))  # padded entries stay 0
         eta = torch.einsum("blm,blmi->bli", lv.probs[:, ids].to(x), f)  # (B, Lu, n)
         out = torch.zeros_like(flat).index_add(1, local[mask], eta[:, mask])
         return out.reshape(x.shape)
@@ -505,6 +567,11 @@ def _cap(f: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
 def _is_levels_dynamics(dynamics, levels: HybridLevels) -> bool:
     """Whether ``dynamics`` is a :class:`LevelDynamics` of ``levels`` (so nothing else acts on the unit)."""
     return isinstance(dynamics, LevelDynamics) and dynamics.levels is levels
+
+
+def _reads_velocity(dynamics, levels: HybridLevels, unit: str) -> int:
+    """The ``window`` of the :class:`LevelDynamics` of ``levels`` for ``unit`` held in ``dynamics`` (2: it reads ``x'``)."""
+    return max(m.window for m in dynamics.modules() if isinstance(m, LevelDynamics) and m.levels is levels and m.unit == unit)
 
 
 def _contains(dynamics, levels: HybridLevels, unit: str) -> bool:
