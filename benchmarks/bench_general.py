@@ -5,16 +5,22 @@ Tuning seeds: ``random_bodies`` seed 0 (its 100 bodies) and the exploratory bodi
 recipe; ``reacher`` episodes 0–9. Report seeds: ``random_bodies`` seed 100, ``reacher`` episodes 100–199.
 
     python benchmarks/bench_general.py [--bodies 100] [--episodes 100] [--only random_bodies,reacher]
+        [--splits tuning,report] [--merge]
+
+``--merge`` keeps the stored rows of ``results/general_control.json`` that this run does not measure, each
+with the ``command`` and ``date`` of the run that measured it (rows are matched by task, split and
+overrides).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 
 import torch
-from _results import write_results
+from _results import RESULTS, write_results
 
 from pcaif.runner import resolve_config
 from pcaif.tasks import get_task
@@ -26,6 +32,7 @@ RUNS = [
     ("random_bodies", "report", {"seed": 100, "torque": True}),
     ("reacher", "tuning", {"seed": 0, "batch_size": 10}),
     ("reacher", "report", {"seed": 100}),
+    ("reacher", "report", {"seed": 100, "learn_kinematics": True}),
 ]
 
 
@@ -49,11 +56,13 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--only", default="random_bodies,reacher")
     parser.add_argument("--name", default="general_control")
+    parser.add_argument("--splits", default="tuning,report", help="which seeds: tuning, report or both")
+    parser.add_argument("--merge", action="store_true", help="keep the stored rows this run does not measure")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = []
     for task, seeds, overrides in RUNS:
-        if task not in args.only.split(","):
+        if task not in args.only.split(",") or seeds not in args.splits.split(","):
             continue
         overrides = dict(overrides)
         if task == "random_bodies":
@@ -64,8 +73,29 @@ def main(argv=None) -> list[dict]:
         row = {"task": task, "seeds": seeds, "overrides": overrides, **metrics}
         print({k: row[k] for k in row if k not in ("successes_by_links",)})
         rows.append(row)
+    if args.merge:
+        rows = _merged(RESULTS / f"{args.name}.json", rows)
     write_results(args.name, rows)
     return rows
+
+
+def _key(row: dict) -> str:
+    return json.dumps([row["task"], row["seeds"], row["overrides"]], sort_keys=True)
+
+
+def _merged(path, rows: list[dict]) -> list[dict]:
+    """The stored rows of ``path`` with those measured now replaced; a kept row carries its run's command and date."""
+    if not path.is_file():
+        return rows
+    stored = json.loads(path.read_text())
+    new = {_key(r): r for r in rows}
+    kept = []
+    for row in stored["rows"]:
+        if _key(row) in new:
+            kept.append(new.pop(_key(row)))
+        else:
+            kept.append({"command": row.get("command", stored["command"]), "date": row.get("date", stored["date"])} | row)
+    return kept + list(new.values())
 
 
 if __name__ == "__main__":

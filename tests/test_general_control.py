@@ -2,10 +2,9 @@
 MuJoCo Reacher (``reacher``) beside two peers on the same episodes, a classical IK + PD controller and doing
 nothing.
 
-The default tier smoke-runs both on a few bodies/episodes; the slow tier checks the issue's goals where they
-are met (random bodies, learned lengths), and for the reacher's return, whose goal (>= -3.45 and >= the
-baseline) is not met yet (README, "Not done yet"), the environment's own "solved" bar. Seeds 100 and up were
-never used to tune the recipe.
+The default tier smoke-runs both on a few bodies/episodes; the slow tier checks the issue's goals on seeds
+that were never used to tune the recipe (100 and up): random bodies, the reacher's return against its goal
+and against the IK + PD baseline on the same episodes, and the learned lengths with their return.
 """
 
 from __future__ import annotations
@@ -56,12 +55,27 @@ def test_reacher_smoke_runs_beside_its_baseline():
     assert m["mean_return"] > _zero_action_return(range(100, 103)), m
 
 
-SOLVED = -3.75  #: Reacher-v5's reward_threshold in gymnasium's registry: the bar for "solved"
+REACHER_GOAL = -3.45  #: the issue's goal for reacher's mean return (TD3 after 1e6 steps: about -3.6)
+LEARNED_GOAL = -3.6  #: the issue's goal for the return with learned link lengths
 TARGET_RADIUS = 0.009  #: the target sphere's radius in reacher.xml (m)
 
 
 @pytest.mark.slow
-def test_reacher_is_solved_with_learned_lengths_and_ends_on_the_target():
+def test_reacher_meets_its_goal_and_the_baseline_on_unseen_episodes():
+    """Episodes 100-149 (half of the report episodes; tuned on 0-9): the agent and the IK + PD controller on
+    the same episodes."""
+    pytest.importorskip("gymnasium")
+    pytest.importorskip("mujoco")
+    from tests.common import run_task
+
+    job, data = run_task("reacher", batch_size=50, seed=100)
+    m = job.metrics(data)
+    assert m["mean_return"] >= REACHER_GOAL, m
+    assert m["mean_return"] >= m["baseline_mean_return"], m
+
+
+@pytest.mark.slow
+def test_reacher_meets_its_goal_with_learned_lengths_and_ends_on_the_target():
     pytest.importorskip("gymnasium")
     pytest.importorskip("mujoco")
     from tests.common import run_task
@@ -69,6 +83,6 @@ def test_reacher_is_solved_with_learned_lengths_and_ends_on_the_target():
     job, data = run_task("reacher", batch_size=20, seed=100, learn_kinematics=True)
     m = job.metrics(data)
     assert m["length_error_rel_max"] <= 0.02, m  # the issue's goal for the learned lengths
-    assert m["mean_return"] >= SOLVED, m
+    assert m["mean_return"] >= LEARNED_GOAL, m
     # the fingertip ends inside the target: the arm does not stall short of its posture (a first-order intention did)
     assert m["mean_final_distance"] < TARGET_RADIUS, m
