@@ -18,14 +18,19 @@ the squared distance of the last posture's link from the target, the path's "act
 evenly spaced postures on a straight line in joint space), the clearance ``d`` of every link from every
 obstacle's edge at ``samples`` postures interpolated along each step (a contact, ``d < 0``, costs
 ``w_o``; a pass narrower than the margin ``m`` the smaller ``w_m``), and a penalty on steps longer than ``δ``, without which the descent can jump through an
-obstacle between two checked postures. It descends in three stages, each path with its own Adam rate
-and stop (:meth:`PosturePlanner.descend`), every step projected into the joint limits: the final posture
-alone from every restart; every restart's whole path in ``K / coarse`` steps; then the ``keep`` best
-paths of each element, interpolated to ``K`` steps and polished with a rate that decays to zero. A path
-stops when its rate has been halved ``halvings`` times, each after ``patience`` steps without a relative
-improvement of ``tolerance``, and the work of a step is that of the paths still moving. The path is then
-checked four times as finely, and the best of each batch element is the one without contact, then with
-the smallest energy.
+obstacle between two checked postures. It works in stages, every step projected into the joint limits:
+
+1. the final posture of every restart alone (inverse kinematics with the obstacles and limits), by
+   Levenberg–Marquardt on the residuals whose squares make the energy (:meth:`PosturePlanner.solve_posture`);
+2. every restart's whole path in ``K / coarse`` steps, by Adam (:meth:`PosturePlanner.descend`: each path
+   with its own rate, halved ``halvings`` times, each after ``patience`` steps without a relative
+   improvement of ``tolerance``; the work of a step is that of the paths still moving);
+3. the ``keep`` best paths of each element: their final postures solved again from where the paths end,
+   their inner postures interpolated to ``K`` steps and polished between the fixed ends with a rate that
+   decays to zero.
+
+The path is then checked four times as finely, and the best of each batch element is the one without
+contact, then with the smallest energy.
 
 :class:`PosturePath` is the dynamics of the intrinsic unit that follows it: its velocity prior moves
 the believed angles along the path at a given speed and pulls them back onto it.
@@ -83,7 +88,8 @@ class PosturePlanner:
         restarts: starting paths per batch element: the straight one, then ones bent at their middle by
             ``± spread`` (radians) on each joint in turn, then by random offsets of size ``spread``; each
             restart also starts its final posture from the start posture moved by its bend.
-        iters, lr: the most Adam steps and the initial learning rate (radians), per stage.
+        iters, lr: the most Adam steps of stage 2 (stage 3 takes ``iters // 3``, each Levenberg–Marquardt solve
+            ``iters // 10``) and Adam's initial rate (radians; stage 3 starts at ``lr / 4``).
         spread: size of the restarts' bends (radians).
         goal_weight, obstacle_weight, margin_weight, step_weight: ``w_g``, ``w_o``, ``w_m``, ``w_s``: a
             contact or a long step costs more than a missed target, which costs more than a narrow pass.
@@ -93,6 +99,8 @@ class PosturePlanner:
         patience, tolerance, halvings: the stopping rule of each path's descent (:meth:`descend`): its rate
             is halved after ``patience`` steps without a relative improvement of ``tolerance``, and it
             stops after ``halvings`` halvings (at ``lr / 2^halvings``).
+        coarse, keep: stage 2 plans in ``waypoints // coarse`` steps; stage 3 polishes the ``keep`` best
+            paths of each element.
 
     Raises:
         ValueError: a radius ≤ 0, a negative margin, limits of the wrong shape or with lower ≥ upper, a bad
@@ -300,6 +308,50 @@ class PosturePlanner:
             if len(rows) == 0:
                 break
 
+    def residuals(self, posture: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
+        """``(N, 2 + 2 L O)``: the residuals of one posture ``(N, L)`` whose squares sum to its energy (a path of
+        no steps): ``√w_g (p_link − v)``, ``√w_o max(0, −d)`` and ``√w_m max(0, m − d)`` for every link and obstacle."""
+        w_goal, w_obstacle, w_margin, _ = self.weights
+        end = self.segments(posture)[1][:, self.link]  # (N, 2)
+        clearance = self.clearance(posture.unsqueeze(1), obstacles).flatten(1)  # (N, L · O)
+        parts = [w_goal**0.5 * (end - target), w_obstacle**0.5 * torch.relu(-clearance)]
+        return torch.cat(parts + [w_margin**0.5 * torch.relu(self.margin - clearance)], dim=1)
+
+    def solve_posture(self, posture: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor, progress=None) -> torch.Tensor:
+        """The final postures ``(N, L)``: Levenberg–Marquardt on :meth:`residuals` from ``posture (N, L)``, each row
+        with its own damping, each step projected into the joint limits and kept only where it lowers the
+        energy. The Jacobian ``(N, R, L)`` of each row's ``R`` residuals takes one backward pass, batched over
+        them. A row stops when a kept step lowers its energy by less than a relative ``tolerance²`` or its
+        damping passes ``1e8`` (no step lowers it); all stop after ``iters // 10`` steps (a row still moving then
+        slides along a limit or an obstacle: the path's descents move its final posture further)."""
+        posture = posture.detach().clone()
+        damping = torch.full(posture.shape[:1], 1e-3, dtype=posture.dtype, device=posture.device)
+        rows = torch.arange(posture.shape[0], device=posture.device)
+        for _ in range(self.iters // 10 or 1):
+            theta, goal, obs = posture[rows].requires_grad_(True), target[rows], obstacles[rows]
+            res = self.residuals(theta, goal, obs)  # (n, R)
+            count = res.shape[1]  # one backward pass a residual (each row's are its own)
+            jac = torch.stack(
+                [torch.autograd.grad(res[:, i].sum(), theta, retain_graph=i + 1 < count)[0] for i in range(count)], 1
+            )
+            res = res.detach()  # jac: (n, R, L)
+            normal, lam = jac.mT @ jac, damping[rows, None, None]  # (n, L, L)
+            scaled = torch.diag_embed(normal.diagonal(dim1=1, dim2=2).clamp_min(1e-12))
+            step = torch.linalg.solve(normal + lam * scaled, -(jac.mT @ res.unsqueeze(-1))).squeeze(-1)
+            trial = self._project(theta.detach() + step)
+            with torch.no_grad():
+                before, after = res.square().sum(1), self.residuals(trial, goal, obs).square().sum(1)
+            better = after < before
+            posture[rows] = torch.where(better[:, None], trial, theta.detach())
+            damping[rows] = torch.where(better, damping[rows] / 3, damping[rows] * 2)
+            if progress is not None:
+                progress.update()
+            going = torch.where(better, after < (1 - self.tolerance**2) * before, damping[rows] < 1e8)
+            rows = rows[going]
+            if len(rows) == 0:
+                break
+        return posture
+
     def _project(self, posture: torch.Tensor) -> torch.Tensor:
         """``posture`` clamped into the joint limits (if any)."""
         if self.limits is None:
@@ -307,45 +359,49 @@ class PosturePlanner:
         return torch.maximum(torch.minimum(posture, self.limits[1].to(posture)), self.limits[0].to(posture))
 
     def _descend_paths(self, start, target, obstacles, progress) -> tuple[torch.Tensor, ...]:
-        """The three descents of :meth:`__call__`: returns the start ``(k · B, 1, L)`` and the rest ``(k · B, K, L)``
-        of the ``k = keep`` best restarts' paths of every element, and their targets and obstacles."""
+        """The stages of :meth:`__call__`: returns the paths ``(k · B, K + 1, L)`` of the ``k = keep`` best
+        restarts of every element, and their targets and obstacles."""
         start, target, obstacles = (t.detach() for t in (start, target, obstacles))
         r, b = self.restarts, start.shape[0]
         targets, obs = target.repeat(r, 1), obstacles.repeat(r, 1, 1)
         bends = self.bends(start)  # (R · B, L)
         # 1. the final posture alone (inverse kinematics with the obstacles and limits), from the start
         #    posture moved by each restart's bend, so that the restarts explore several final postures
-        final = start.repeat(r, 1) + bends
-        self.descend(final, lambda th, rows: self.energy(self.terms(th.unsqueeze(1), targets[rows], obs[rows])), progress)
+        first = start.repeat(r, 1).unsqueeze(1)  # (R · B, 1, L)
+        last = self.solve_posture(first[:, 0] + bends, targets, obs, progress).unsqueeze(1)
         # 2. every restart's path in coarse steps, from the straight line to that posture bent at its middle
-        fixed, steps = start.repeat(r, 1).unsqueeze(1), max(1, self.waypoints // self.coarse)
+        steps = max(1, self.waypoints // self.coarse)
         s = torch.linspace(0, 1, steps + 1, dtype=start.dtype, device=start.device)[1:, None]
-        free = fixed + s * (final.unsqueeze(1) - fixed) + torch.sin(torch.pi * s) * bends.unsqueeze(1)
-        self._descend_path(fixed, free, targets, obs, progress)
-        # 3. the best restarts of each element, in the path's own steps (linearly interpolated)
+        free = first + s * (last - first) + torch.sin(torch.pi * s) * bends.unsqueeze(1)  # (R · B, K_c, L)
+        self._descend_path(first, free, None, targets, obs, progress)
+        # 3. the best restarts of each element: their final postures solved again from where the paths end,
+        #    then the inner postures, interpolated to the path's own steps, polished between fixed ends
         with torch.no_grad():  # contacts cost w_o in the energy: the lowest are the clear ones
-            energy = self.energy(self.terms(torch.cat([fixed, free], 1), targets, obs, max_step=self._coarse_step(free)))
+            path = torch.cat([first, free], 1)
+            energy = self.energy(self.terms(path, targets, obs, max_step=self.max_step * self.waypoints / steps))
         kept = energy.view(r, b).argsort(dim=0)[: self.keep]  # (k, B)
         rows = (kept * b + torch.arange(b, device=start.device)).flatten()  # (k · B,)
-        path = torch.cat([fixed[rows], free[rows]], 1).transpose(1, 2)  # (k · B, L, K_c + 1)
+        first, targets, obs = first[rows], targets[rows], obs[rows]
+        last = self.solve_posture(free[rows, -1], targets, obs, progress).unsqueeze(1)
+        path = torch.cat([path[rows, :-1], last], 1).transpose(1, 2)  # (k · B, L, K_c + 1)
         path = nn.functional.interpolate(path, size=self.waypoints + 1, mode="linear", align_corners=True).transpose(1, 2)
-        free = path[:, 1:].contiguous()
-        self._descend_path(fixed[rows], free, targets[rows], obs[rows], progress, polish=True)
-        return fixed[rows], free, targets[rows], obs[rows]
+        inner = path[:, 1:-1].contiguous()
+        self._descend_path(first, inner, last, targets, obs, progress, polish=True)
+        return torch.cat([first, inner, last], 1), targets, obs
 
-    def _descend_path(self, fixed, free, targets, obs, progress, polish: bool = False) -> None:
-        """Descend the paths ``[fixed, free]`` in place, in their steps: a path of ``K_c`` steps (coarse) has
-        ``max_step`` scaled by ``K / K_c``, so that a step bounds the same stretch of joint space."""
-        max_step = self._coarse_step(free)
+    def _descend_path(self, first, free, last, targets, obs, progress, polish: bool = False) -> None:
+        """Descend the postures ``free (N, K', L)`` of the paths ``[first, free]`` (``last`` ``None``) or
+        ``[first, free, last]`` in place, in their steps: a coarse path has ``max_step`` scaled by ``K`` over its
+        steps, so that a step bounds the same stretch of joint space."""
+        if free.shape[1] == 0:
+            return
+        max_step = self.max_step * self.waypoints / (free.shape[1] + (last is not None))
 
         def energy(th, rows):
-            return self.energy(self.terms(torch.cat([fixed[rows], th], 1), targets[rows], obs[rows], max_step=max_step))
+            path = torch.cat([first[rows], th] + ([] if last is None else [last[rows]]), 1)
+            return self.energy(self.terms(path, targets[rows], obs[rows], max_step=max_step))
 
         self.descend(free, energy, progress, polish)
-
-    def _coarse_step(self, free: torch.Tensor) -> float:
-        """``δ K / K_c`` for paths of ``K_c`` steps ``free (N, K_c, L)``."""
-        return self.max_step * self.waypoints / free.shape[1]
 
     @torch.enable_grad()
     def __call__(self, start: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> PosturePlan:
@@ -366,11 +422,10 @@ class PosturePlanner:
         what = (
             f"planning a path of postures ({b} scene{'s' if b > 1 else ''}, {self.restarts} restarts, {self.waypoints} waypoints)"
         )
-        total = 2 * self.iters + (self.iters // 3 or 1)
+        total = 2 * (self.iters // 10 or 1) + self.iters + (self.iters // 3 or 1)
         with phase(what), bar(desc="planning", total=total, unit="iter") as steps, _one_thread():
-            fixed, free, targets, obs = self._descend_paths(start, target, obstacles, steps)
+            paths, targets, obs = self._descend_paths(start, target, obstacles, steps)
         with torch.no_grad():
-            paths = torch.cat([fixed, free], 1)
             terms = self.terms(paths, targets, obs, samples=4 * self.samples)  # checked four times as finely
             energy = self.energy(terms).view(self.keep, b)
             contact = (terms["clearance"] <= 0).view(self.keep, b)
