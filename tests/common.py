@@ -6,8 +6,8 @@ Tolerances, and why:
   hand-derived update) that differ only by floating-point rounding.
 * ``GRADCHECK`` (float64, eps 1e-6, atol 1e-5): finite differences, whose truncation error is O(eps²).
 * ``FLOAT32`` (1e-5): float32 results compared with a float32 recomputation of the same thing.
-* ``STEADY`` (float64, 1e-9): a linear system run to its steady state, against the steady state's closed form; the
-  transient left after the run (a few hundred time constants) is below 1e-12, so what remains is rounding.
+* ``STEADY`` (float64, 1e-9): a linear system run to its steady state, against the steady state's closed form; after
+  the run (about 50 time constants) the transient left is below 1e-12 (4e-15 measured), so 1e-9 is rounding's margin.
 """
 
 from __future__ import annotations

@@ -54,7 +54,12 @@ def test_the_reach_sensor_sees_far_points_at_the_edge_of_the_reach():
     assert torch.equal(seen[0, 0, 0], 0.5 * hand[0])  # inside the reach: unchanged
     assert_close(seen[0, 0, 1], torch.tensor([0.6, -0.8]), {"rtol": 1e-6, "atol": 1e-6})  # on the edge, same direction
     with pytest.raises(ValueError, match="reach sensor"):
-        ReachSensor("hand", "arm", "vision", orders=2, reach=1.0)
+        ReachSensor(["hand", "ball"], "arm", "vision", reach=1.0)  # two sources as orders
+    moving = ReachSensor("ball", "arm", "vision", orders=2, dt=0.5, reach=1.0)  # the velocity of the seen point
+    first, history = moving.read({"ball": torch.tensor([[0.6, 0.0]], dtype=torch.float64)})
+    moving.commit(history)
+    second, _ = moving.read({"ball": torch.tensor([[3.0, 0.0]], dtype=torch.float64)})  # beyond the reach: seen at (1, 0)
+    assert_close(second[0], torch.tensor([[1.0, 0.0], [0.8, 0.0]], dtype=torch.float64), EXACT)  # (1 − 0.6) / 0.5
 
 
 def folded_line(start: float, velocity: float, lo: float, hi: float, t: int) -> float:

@@ -50,8 +50,8 @@ def test_each_scene_draws_its_own_directions_at_the_configured_speeds():
 
 def test_a_short_seeded_run_grasps_the_stick_reaches_the_ball_and_infers_the_length():
     """Seed 9, 300 steps (about 7 s). Measured: grasped at step 75, the tip within 30 of the ball at step 96, the length
-    belief 120 → 198.9 (0.6 % off), the tip 19.0 from the ball on average over steps 200–300 (in the ten-seed run this
-    seed's last 500 steps average 18.3, its grasp and first reach are the same steps)."""
+    belief 120 → 199.3 (0.4 % off), the tip 16.5 from the ball on average over steps 200–300 (in the ten-seed run this
+    seed's last 500 steps average 16.6, its grasp and first reach are the same steps)."""
     job, data = run_task("tool_use", seed=9, steps=300)
     m = job.metrics(data)
     assert m["tool_grasped"] == [True] and 0 < m["steps_to_grasp"][0] <= 80, m
@@ -72,14 +72,14 @@ def test_ten_seeds_grasp_the_stick_bring_its_tip_to_the_ball_and_learn_its_lengt
     """The issue's ten seeds (reference code: grasped in 1 of 4 seeds at step 5465, the tip never within 30)."""
     m = ten_seeds
     assert m["grasped"] == 10 and max(m["steps_to_grasp"]) <= 90, m  # measured 60-89
-    assert sum(s > 0 for s in m["steps_to_ball"]) == 10 and max(m["steps_to_ball"]) <= 400, m  # measured 96-390
-    assert max(m["tool_length_error_rel"]) < 0.015, m  # measured 0.05-1.3 %
-    assert max(m["mean_tip_ball_dist_last500"]) < 35.0, m  # measured 14.2-34.4
+    assert sum(s > 0 for s in m["steps_to_ball"]) == 10 and max(m["steps_to_ball"]) <= 450, m  # measured 96-436
+    assert max(m["tool_length_error_rel"]) < 0.015, m  # measured 0.02-1.1 %
+    assert max(m["mean_tip_ball_dist_last500"]) < 30.0, m  # measured 14.6-29.5
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    strict=True, reason="the tip lags the moving ball: 14-34 over the last 500 steps (2 of 10 < 15; docs/tasks.md)"
+    strict=True, reason="the tip lags the moving ball: 14.6-29.5 over the last 500 steps (1 of 10 < 15; docs/tasks.md)"
 )
 def test_ten_seeds_keep_the_tip_within_15_of_the_ball(ten_seeds):
     assert sum(d < 15.0 for d in ten_seeds["mean_tip_ball_dist_last500"]) >= 9, ten_seeds

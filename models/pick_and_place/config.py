@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 
 from pcaif.bodies import BodySettings, ProprioSettings
-from pcaif.bodies.ie_arm import IELinkSettings, JointLimitSettings
+from pcaif.bodies.ie_arm import AttractorSettings, IELinkSettings, JointLimitSettings, PostureSettings, VisionSettings
 from pcaif.config import ConfigError, TaskConfig
 from pcaif.core.settings import Settings
+from pcaif.hybrid import PlanSettings as HybridPlanSettings
 
 ARM = ("trunk", "shoulder", "elbow", "wrist")  #: the arm's links; the hand is the wrist's end
 FINGERS = ("thumb1", "index1", "thumb2", "index2")  #: the grip joints, in the order of the open and closed angles
@@ -82,67 +83,31 @@ class SceneSettings(Settings):
 
 
 @dataclasses.dataclass
-class SightSettings(Settings):
-    """What the extrinsic unit sees (in arm lengths): the self's hand and the ball, at the IE arm's precisions
-    (:class:`~pcaif.bodies.ie_arm.VisionSettings`' ``pi_links`` and ``pi_objects``).
+class PlanSettings(HybridPlanSettings):
+    """The hybrid levels and the discrete model above them (:mod:`.discrete`): the library's
+    :class:`~pcaif.hybrid.PlanSettings` and this task's own.
 
     Attributes:
-        pi_hand: precision of the seen hand (the wrist's end).
-        pi_ball: precision of the seen ball (seen at the edge of the reach when it is out of reach).
-    """
-
-    pi_hand: float = 0.4
-    pi_ball: float = 4.0
-
-    def check(self) -> None:
-        self.require_positive("pi_hand", "pi_ball")
-
-
-@dataclasses.dataclass
-class PlanSettings(Settings):
-    """The hybrid levels and the discrete model above them (:mod:`.discrete`).
-
-    Attributes:
-        reach_gain: ``λ_ext`` of the hand's intentions (toward the ball, toward the goal).
-        reach_speed: their cap (arm lengths per unit time, :class:`~pcaif.hybrid.HybridLevel`'s ``max_speed``).
-        grip_gain: ``λ_int`` of the fingers' intentions (open, closed).
-        pi_hand: ``Πₓ`` of the self's hand (the reach intentions; the IE arm's ``attractor.pi``).
-        pi_fingers: ``Πₓ`` of the self's fingers (the grip intentions; the IE arm's ``posture.pi_dynamics``).
-        pi_free: ``Πₓ`` of every other entry ("no motion": the arm's angles, the ball's posture and hand; the IE
-            arm's ``attractor.pi_free``).
-        period: continuous steps a discrete step; window: of the levels' model comparison.
-        horizon, gamma: the policies' depth and precision.
-        arrive: the discrete model's probability that a period of moving the hand toward the ball or the goal
-            brings it there.
-        grasp_success: its probability that closing the open hand at the ball picks it.
+        reach_speed: the cap of the reach intentions (arm lengths per unit time, :class:`~pcaif.hybrid.HybridLevel`'s
+            ``max_speed``).
+        grip_gain: ``λ_int`` of the fingers' intentions (open, closed): 2, so that a closing is shorter than most
+            passes of the ball through the grasp radius.
+        grasp_success: the discrete model's probability that closing the open hand at the ball picks it.
         cause_noise: probability mass of each hybrid cause's ``A⁽ⁱ⁾`` spread over the other intentions.
-        held_preference, placed_preference: ``C`` of the ball held and placed (free: 0).
+        placed_preference: ``C`` of the ball placed (free: 0).
     """
 
-    reach_gain: float = 1.5
     reach_speed: float = 0.2
     grip_gain: float = 2.0
-    pi_hand: float = 1.6
-    pi_fingers: float = 1.0
-    pi_free: float = 0.1
-    period: int = 10
-    window: int = 10
-    horizon: int = 3
-    gamma: float = 8.0
-    arrive: float = 0.5
     grasp_success: float = 0.9
     cause_noise: float = 0.02
-    held_preference: float = 2.0
     placed_preference: float = 4.0
 
     def check(self) -> None:
-        self.require_positive("reach_gain", "reach_speed", "grip_gain", "pi_hand", "pi_fingers", "pi_free", "gamma")
-        self.require_at_least(1, "period", "window", "horizon")
-        for name in ("arrive", "grasp_success"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ConfigError(f"{name} must be in (0, 1], got {getattr(self, name)}")
-        if not 0 <= self.cause_noise < 1:
-            raise ConfigError(f"cause_noise must be in [0, 1), got {self.cause_noise}")
+        super().check()
+        self.require_positive("reach_speed", "grip_gain")
+        self.require_probability("grasp_success")
+        self.require_noise("cause_noise")
 
 
 @dataclasses.dataclass
@@ -153,7 +118,9 @@ class PickAndPlaceConfig(TaskConfig):
     body: the arm and its hand (links ``ARM`` then ``FINGERS``); positions are in arm lengths (``length_unit``).
     proprio: the joint angles' pathway and reflex arc (the joint-angle arms' defaults, as ``affordances``).
     ie: the IE module's precision and orders (hand from angles; the IE arm's defaults).
-    sight: the seen hand and ball.
+    vision: the seen hand (``pi_links``) and ball (``pi_objects``, ``pi_objects_vel``), in arm lengths (the IE arm's).
+    attractor: ``Πₓ`` of the self's hand (``pi``: the reach intentions) and of every entry no intention moves (``pi_free``:
+        "no motion"), the IE arm's; posture: ``pi_dynamics``, ``Πₓ`` of the self's fingers (the grip intentions).
     joint_limits: the prior that keeps the believed angles inside ``body``'s limits (``random_reach``'s 10).
     grasp, scene, plan: see :class:`GraspSettings`, :class:`SceneSettings`, :class:`PlanSettings`.
     """
@@ -163,7 +130,9 @@ class PickAndPlaceConfig(TaskConfig):
     body: BodySettings = dataclasses.field(default_factory=lambda: BodySettings(links=hand_links(), length_unit=ARM_LENGTH))
     proprio: ProprioSettings = dataclasses.field(default_factory=ProprioSettings)
     ie: IELinkSettings = dataclasses.field(default_factory=IELinkSettings)
-    sight: SightSettings = dataclasses.field(default_factory=SightSettings)
+    vision: VisionSettings = dataclasses.field(default_factory=VisionSettings)
+    attractor: AttractorSettings = dataclasses.field(default_factory=AttractorSettings)
+    posture: PostureSettings = dataclasses.field(default_factory=PostureSettings)
     joint_limits: JointLimitSettings = dataclasses.field(default_factory=lambda: JointLimitSettings(pi=10.0))
     grasp: GraspSettings = dataclasses.field(default_factory=GraspSettings)
     scene: SceneSettings = dataclasses.field(default_factory=SceneSettings)

@@ -85,8 +85,12 @@ def hybrid_levels(cfg: PickAndPlaceConfig) -> HybridLevels:
     plan, pi_link = cfg.plan, cfg.ie.pi_extrinsic
     goal = torch.tensor(cfg.scene.goal) / cfg.body.unit_length()
     fingers = torch.deg2rad(torch.tensor([cfg.grasp.open_deg, cfg.grasp.closed_deg]))
-    # Laplace precisions of x': Πₓ and the link's velocity error (hands), the observed joint velocities (fingers)
-    pi_reach = torch.tensor([plan.pi_hand] * 2 + [plan.pi_free] * 2) + (pi_link if cfg.ie.link_orders == 2 else 0.0)
+    # Laplace precisions of x': Πₓ and the link's velocity error (hands), the ball's seen velocity, the observed joint
+    # velocities (fingers)
+    a = cfg.attractor
+    pi_reach = torch.tensor([a.pi] * 2 + [a.pi_free + cfg.vision.pi_objects_vel] * 2) + (
+        pi_link if cfg.ie.link_orders == 2 else 0.0
+    )
     levels = [
         HybridLevel(
             "reach",
@@ -102,7 +106,7 @@ def hybrid_levels(cfg: PickAndPlaceConfig) -> HybridLevels:
             "intrinsic",
             posture_intentions(fingers, gain=plan.grip_gain),
             window=plan.window,
-            posterior_precision=plan.pi_fingers + cfg.proprio.pi_vel,
+            posterior_precision=cfg.posture.pi_dynamics + cfg.proprio.pi_vel,
             entries=(SELF, GRIP),
         ),
     ]
@@ -112,12 +116,12 @@ def hybrid_levels(cfg: PickAndPlaceConfig) -> HybridLevels:
 
 def dynamics_precisions(cfg: PickAndPlaceConfig, links: int) -> tuple[Precision, Precision]:
     """``Πₓ`` of the intrinsic ``(1, E, L)`` and extrinsic ``(1, E, 2)`` units: the self's fingers and hand (the
-    levels' intentions) ``plan.pi_fingers`` and ``plan.pi_hand``; every other entry's "no motion" ``plan.pi_free``."""
-    plan = cfg.plan
-    pi_i = torch.full((1, ENTITIES, links), plan.pi_free)
-    pi_i[0, SELF, GRIP] = plan.pi_fingers
-    pi_e = torch.full((1, ENTITIES, 2), plan.pi_free)
-    pi_e[0, SELF] = plan.pi_hand
+    levels' intentions) ``posture.pi_dynamics`` and ``attractor.pi``; every other entry's "no motion"
+    ``attractor.pi_free``."""
+    pi_i = torch.full((1, ENTITIES, links), cfg.attractor.pi_free)
+    pi_i[0, SELF, GRIP] = cfg.posture.pi_dynamics
+    pi_e = torch.full((1, ENTITIES, 2), cfg.attractor.pi_free)
+    pi_e[0, SELF] = cfg.attractor.pi
     return Precision(pi_i, name="intrinsic/dynamics"), Precision(pi_e, name="extrinsic/dynamics")
 
 
@@ -142,8 +146,9 @@ def body_units(cfg: PickAndPlaceConfig, levels: HybridLevels) -> tuple[Unit, Uni
         batch_size=batch,
     )
     link = HandLink(arm, cfg.ie.link_orders)
-    hand = Likelihood(lambda x, v: x[:, SELF], Precision(cfg.sight.pi_hand, name="extrinsic/hand"), linear=True)
-    ball = Likelihood(lambda x, v: x[:, BALL], Precision(cfg.sight.pi_ball, name="extrinsic/ball"), linear=True)
+    hand = Likelihood(lambda x, v: x[:, SELF], Precision(cfg.vision.pi_links, name="extrinsic/hand"), linear=True)
+    pi_ball = torch.tensor([cfg.vision.pi_objects, cfg.vision.pi_objects_vel]).view(2, 1)  # position, velocity
+    ball = Likelihood(lambda x, v: x[:, BALL], Precision(pi_ball, name="extrinsic/ball"), linear=True)
     extrinsic = Unit(
         "extrinsic",
         (ENTITIES, 2),
@@ -167,7 +172,7 @@ def pick_and_place_agent(cfg: PickAndPlaceConfig, outcomes) -> HybridAgent:
     sensors = [
         proprio_sensor,
         Sensor("grasp", "extrinsic", "hand", scale=1 / scale),
-        ReachSensor("ball", "extrinsic", "ball", scale=1 / scale, reach=reach),  # a ball out of reach is seen at its edge
+        ReachSensor("ball", "extrinsic", "ball", orders=2, dt=cfg.dt, scale=1 / scale, reach=reach),  # out of reach: at the edge
     ]
     interface = HybridInterface(
         discrete_agent(cfg.plan, cfg.scenes, cfg.device),

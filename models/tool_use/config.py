@@ -8,6 +8,7 @@ from pcaif.bodies import BodySettings, ProprioSettings
 from pcaif.bodies.ie_arm import AttractorSettings, IELinkSettings, VisionSettings, ie_proprio
 from pcaif.config import ConfigError, TaskConfig
 from pcaif.core.settings import IntegratorSettings, Settings
+from pcaif.hybrid import PlanSettings as HybridPlanSettings
 
 ARM = ("trunk", "shoulder", "elbow", "wrist")  #: the arm's links; the hand is the wrist's end
 
@@ -103,39 +104,26 @@ class SceneSettings(Settings):
 
 
 @dataclasses.dataclass
-class PlanSettings(Settings):
-    """The hybrid levels and the discrete model above them (:mod:`.discrete`).
+class PlanSettings(HybridPlanSettings):
+    """The hybrid levels and the discrete model above them (:mod:`.discrete`): the library's
+    :class:`~pcaif.hybrid.PlanSettings` (``reach_gain``: toward the tool pathway's hand and the ball pathway's;
+    ``arrive``: a period bringing the held stick's tip toward the ball gets it there) and this task's own.
 
     Attributes:
-        reach_gain: ``λ_ext`` of the hand's intentions (toward the tool pathway's hand, toward the ball pathway's).
-        period: continuous steps a discrete step; window: of the level's model comparison.
-        horizon, gamma: the policies' depth and precision.
-        arrive: the discrete model's probability that a period of moving the stick's tip toward the ball brings it there.
-        grasp: its probability that a period of reaching for the stick grasps it.
+        grasp: the discrete model's probability that a period of reaching for the stick grasps it.
         cause_noise: probability mass of each hybrid cause's ``A⁽ⁱ⁾`` spread over the other intentions (small: an
             intention left on at ``p`` toward a target ``d`` away pulls the hand off by about ``p d``).
-        held_preference, tip_preference: ``C`` of the stick held and of its tip at the ball.
+        tip_preference: ``C`` of the stick's tip at the ball.
     """
 
-    reach_gain: float = 1.5
-    period: int = 10
-    window: int = 10
-    horizon: int = 3
-    gamma: float = 8.0
-    arrive: float = 0.5
     grasp: float = 0.2
     cause_noise: float = 0.01
-    held_preference: float = 2.0
     tip_preference: float = 4.0
 
     def check(self) -> None:
-        self.require_positive("reach_gain", "gamma")
-        self.require_at_least(1, "period", "window", "horizon")
-        for name in ("arrive", "grasp"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ConfigError(f"{name} must be in (0, 1], got {getattr(self, name)}")
-        if not 0 <= self.cause_noise < 1:
-            raise ConfigError(f"cause_noise must be in [0, 1), got {self.cause_noise}")
+        super().check()
+        self.require_probability("grasp")
+        self.require_noise("cause_noise")
 
 
 @dataclasses.dataclass

@@ -33,21 +33,28 @@ class ReachSensor(Sensor):
     (``R`` the distances from the joints to the hand), grows with ``d`` until the explicit Euler step diverges; seen at
     the edge, a point out of reach is the stretched posture toward it, as stiff as any other.
 
+    With ``orders = 2`` (one source) the velocity is embedded from the seen, clipped positions: the point's own
+    velocity within the reach, the motion of its shadow on the edge beyond it.
+
     Args:
         reach: ``ρ``, in the sensor's units (``1`` for positions divided by the arm's length).
-        others: as :class:`~pcaif.Sensor`, with one sample of positions ``(…, 2)`` (no embedded orders).
+        others: as :class:`~pcaif.Sensor`, with positions ``(…, 2)`` (several sources only stacked as entities).
     """
 
     def __init__(self, *args, reach: float, **kwargs):
         super().__init__(*args, **kwargs)
-        if not reach > 0 or self.embed_orders != 1 or (len(self.sources) > 1 and not self.stack):
-            raise ValueError(f"reach sensor '{self.unit}/{self.modality}': needs reach > 0 and positions of one order")
+        if not reach > 0 or (len(self.sources) > 1 and not self.stack):
+            raise ValueError(f"reach sensor '{self.unit}/{self.modality}': needs reach > 0 and positions, not orders, as sources")
         self.reach = reach
 
     def read(self, obs):
-        value, history = super().read(obs)
-        norm = value.norm(dim=-1, keepdim=True)
-        return torch.where(norm > self.reach, value * (self.reach / norm), value), history
+        clipped = {key: self._clip(obs[key]) for key in self.sources if key in obs}  # a missing key: named by the Sensor
+        return super().read({**obs, **clipped})
+
+    def _clip(self, point: torch.Tensor) -> torch.Tensor:
+        """``point`` moved onto the edge of the reach (after ``scale``) where it lies beyond it."""
+        norm = (self.scale * point).norm(dim=-1, keepdim=True)
+        return torch.where(norm > self.reach, point * (self.reach / norm.clamp_min(1e-12)), point)
 
 
 class Latch(nn.Module):
