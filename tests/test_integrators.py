@@ -9,6 +9,8 @@ Oracles, grouped:
   nonlinear IE pair; with causes and a ``cause_rate`` ``r`` the step is ``δ (I + δ R H)⁻¹ (D μ̃ − R ∂F/∂μ̃)``.
 * the paper's update: where Euler converges, both reach the same energy minimum; batch equals loop.
 * the IE arm (``Π_e`` 3, one substep, ``dt`` 0.3): Euler diverges, the implicit step reaches the ball.
+* a Hessian entry autograd cannot give (a norm's second derivative at zero) counts as no curvature: that
+  agent's step is Euler's, the others' are unchanged.
 * error paths: unknown names, a bad ``hessian_every``, and the compiled path, which falls back to the eager implicit step.
 * ``benchmarks/bench_stiffness.py``, smoke-run with tiny arguments.
 """
@@ -121,6 +123,26 @@ def test_stiff_quadratic_euler_diverges_implicit_contracts(integrator, factor):
         assert_close(after, factor * before, EXACT, f"{integrator}: the error is multiplied by {factor}")
     growth = (errors[-1].abs() / errors[0].abs()).max().item()
     assert (growth > 1e3) if integrator == "euler" else (growth < 1e-6)
+
+
+def test_implicit_step_takes_no_curvature_where_autograd_gives_none():
+    """``F_b = ½ λ |μ_b|² + k |μ_b − c|`` with agent 0 exactly at ``c``: the norm's second derivative there is
+    not finite (autograd gives NaN), so agent 0's step is the Euler step ``−δ ∂F/∂μ`` (the norm's gradient
+    at 0 is 0: ``−δ λ μ``); agent 1, away from ``c``, gets the implicit step of its own Hessian
+    ``λ I + k (I − u uᵀ) / |μ − c|`` (``u`` the unit vector of ``μ − c``)."""
+    lam, k, dt = 3.0, 0.5, 0.4
+    mu = torch.tensor([[[0.3, -0.2]], [[1.0, 0.5]]], dtype=F64).requires_grad_(True)  # (B, K = 1, 2)
+    centre = torch.tensor([0.3, -0.2], dtype=F64)
+    free_energy = 0.5 * lam * mu.square().sum((1, 2)) + k * (mu[:, 0] - centre).norm(dim=-1)
+    (new,), _ = LinearlyImplicitEuler().step(free_energy, [mu], [1.0], [], dt)
+    assert bool(torch.isfinite(new).all())
+    assert_close(new[0, 0], mu[0, 0].detach() * (1 - dt * lam), EXACT)
+    x = mu[1, 0].detach()
+    r = x - centre
+    u = r / r.norm()
+    hessian = lam * torch.eye(2, dtype=F64) + k * (torch.eye(2, dtype=F64) - torch.outer(u, u)) / r.norm()
+    force = -(lam * x + k * u)
+    assert_close(new[1, 0], x + dt * torch.linalg.solve(torch.eye(2, dtype=F64) + dt * hessian, force), EXACT)
 
 
 def test_hessian_every_reuses_a_constant_hessian():

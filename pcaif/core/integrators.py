@@ -124,7 +124,8 @@ class LinearlyImplicitEuler(Integrator):
         belief_grads = [torch.zeros_like(mu) if g is None else g for mu, g in zip(beliefs, grads[:n], strict=True)]
         root = _flatten([torch.full_like(mu[:1], r**0.5) for mu, r in zip(beliefs, rates, strict=True)])[0]  # (N,): √R
         if fresh:  # R^½ H R^½: symmetric, with the eigenvalues of R H
-            last = _Curvature(key, 0, *_clamped_eigh(root[:, None] * per_agent_hessian(belief_grads, beliefs).detach() * root))
+            hessian = _finite(per_agent_hessian(belief_grads, beliefs).detach())
+            last = _Curvature(key, 0, *_clamped_eigh(root[:, None] * hessian * root))
         else:
             last = last._replace(age=last.age + 1)
         self._last = last if self.hessian_every > 1 else None
@@ -169,6 +170,12 @@ def per_agent_hessian(grads: Sequence[torch.Tensor], beliefs: Sequence[torch.Ten
     rows = [mu.new_zeros(n, *mu.shape) if r is None else r for r, mu in zip(rows, beliefs, strict=True)]
     hessian = torch.cat([r.reshape(n, batch, -1) for r in rows], dim=2).transpose(0, 1)  # (B, N, N): row i of each block
     return 0.5 * (hessian + hessian.transpose(1, 2))
+
+
+def _finite(hessian: torch.Tensor) -> torch.Tensor:
+    """``hessian`` with its non-finite entries set to 0: where autograd cannot give a second derivative (a
+    norm's at zero, which a converged attractor reaches exactly) the step takes no curvature, as Euler's."""
+    return torch.where(torch.isfinite(hessian), hessian, torch.zeros_like(hessian))
 
 
 def _clamped_eigh(matrix: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
