@@ -5,7 +5,9 @@ Tuning seeds: ``random_bodies`` seed 0 (its 100 bodies) and the exploratory bodi
 recipe; ``reacher`` episodes 0–9. Report seeds: ``random_bodies`` seed 100, ``reacher`` episodes 100–199.
 
     python benchmarks/bench_general.py [--bodies 100] [--episodes 100] [--only random_bodies,reacher]
-        [--splits tuning,report] [--merge]
+        [--splits tuning,report] [--rows 0,1,...] [--merge]
+
+``--rows`` picks entries of ``RUNS`` by index (default: all that ``--only`` and ``--splits`` leave).
 
 ``--merge`` keeps the stored rows of ``results/general_control.json`` that this run does not measure, each
 with the ``command`` and ``date`` of the run that measured it (rows are matched by task, split and
@@ -58,11 +60,12 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--name", default="general_control")
     parser.add_argument("--splits", default="tuning,report", help="which seeds: tuning, report or both")
     parser.add_argument("--merge", action="store_true", help="keep the stored rows this run does not measure")
+    parser.add_argument("--rows", default="", help="indices into RUNS (default: every one)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    rows = []
-    for task, seeds, overrides in RUNS:
-        if task not in args.only.split(",") or seeds not in args.splits.split(","):
+    rows, picked = [], {int(i) for i in args.rows.split(",") if i} or set(range(len(RUNS)))
+    for i, (task, seeds, overrides) in enumerate(RUNS):
+        if task not in args.only.split(",") or seeds not in args.splits.split(",") or i not in picked:
             continue
         overrides = dict(overrides)
         if task == "random_bodies":

@@ -8,11 +8,12 @@ pull has no component the joints can follow (``Jᵀ e = 0`` exactly).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 import torch
-from common import EXACT, GRADCHECK, assert_close
+from common import EXACT, FLOAT32, GRADCHECK, assert_close
 
 from pcaif.bodies import BodySettings, IEArmSettings, PostureSettings, build_ie_arm, start_at
 from pcaif.hierarchy import PlanarIE, PostureReach, bent_posture, refined_posture, sampled_posture
@@ -188,6 +189,27 @@ def test_posture_attractor_caps_speed_and_braking_in_closed_form():
     braking = torch.tensor([math.sqrt(2 * 0.02 * 2.0), -0.1, 0.002], dtype=torch.float64)  # √(2 α |Δ|) where it binds
     expected = torch.where(scaled.abs() > braking.abs(), braking, scaled)
     assert_close(f[0, 0], expected, EXACT)
+
+
+def test_torque_joints_are_capped_by_their_actuator_not_by_max_speed():
+    """A torque arm's intention (``_posture_dynamics``) asks for ``min(kΔ, √(2 α Δ))`` with ``α = braking g limit
+    / I``, whatever ``max_speed``; a velocity arm's for ``kΔ`` capped at ``max_speed`` (closed forms)."""
+    from pcaif.bodies import ActuatorSettings
+    from pcaif.bodies.ie_arm import _posture_dynamics
+
+    posture = PostureSettings(enabled=True, gain=0.5, max_speed=0.3, braking=0.2)
+    delta = torch.tensor([2.0, 0.4], dtype=torch.float64)
+    x = torch.zeros(1, 1, 2, dtype=torch.float64)
+    cause = delta.view(1, 1, 1, 2)  # (B, Kv, E, L)
+    torque = ActuatorSettings(kind="torque", inertia=[2.0, 0.5], gear=[1.0, 1.0], limit=0.8)
+    arm = IEArmSettings(body=BodySettings(lengths=[1.0, 1.0], init_deg=[0.0, 0.0]), posture=posture, actuator=torque)
+    field = _posture_dynamics(arm, 2).field.double()
+    alpha = 0.2 * 1.0 * 0.8 / torch.tensor([2.0, 0.5], dtype=torch.float64)
+    expected = torch.minimum(0.5 * delta, torch.sqrt(2 * alpha * delta))  # [√0.32, 0.2]: above 0.3, not capped there
+    assert_close(field(x, cause)[0, 0], expected, FLOAT32)  # α is built in the default dtype (float32)
+    velocity = dataclasses.replace(arm, actuator=ActuatorSettings())
+    field = _posture_dynamics(velocity, 2).double()
+    assert_close(field(x, cause)[0, 0], 0.5 * delta * (0.3 / 1.0), EXACT)  # the ∞-norm cap at 0.3: a straight line
 
 
 def test_track_velocity_accelerates_a_joint_held_short_of_the_posture():

@@ -182,9 +182,10 @@ class PostureSettings(Settings):
         enabled: reach through the potential posture instead of pulling the hand.
         pi: precision of the reach error ``(x(θ*)ⱼ − v) / R``.
         rate: the cause rate of ``θ*`` (how fast the inverse kinematics runs, relative to the states).
-        gain, max_speed: the attractor ``k (θ* − θ)``, no joint faster than ``max_speed`` rad per unit time
-            (0: no cap). Torque-driven joints are also capped at the speed they can brake from with
-            ``braking`` times their actuator's largest deceleration ``g · limit / I``.
+        gain, max_speed: the attractor ``k (θ* − θ)``, no velocity-driven joint faster than ``max_speed`` rad
+            per unit time (0: no cap). Torque-driven joints are capped by their actuator instead, at the
+            speed they can brake from with ``braking`` times its largest deceleration ``g · limit / I``
+            (``max_speed`` does not apply to them: a set speed would ignore the declared actuator).
         pi_dynamics: ``Πₓ`` of the angles' velocity prior (the attractor); for torque joints, of their acceleration prior.
         damping_ratio: ``ζ`` of torque-driven joints. A torque sets an acceleration, so their intention is
             second order (:class:`~pcaif.hierarchy.TrackVelocity`): ``θ'' = λ (f − θ')`` with ``f`` the attractor
@@ -498,12 +499,13 @@ def _posture_intention(arm: IEArmSettings, ie: PlanarIE, body: BodySpec, target_
 
 
 def _posture_dynamics(arm: IEArmSettings, links: int) -> nn.Module:
-    """The angles' intention: :class:`PostureAttractor` for velocity joints, its velocity tracked at
-    ``λ = 4 ζ² k`` (:class:`TrackVelocity`, an acceleration prior) for torque joints."""
+    """The angles' intention: :class:`PostureAttractor` for velocity joints (capped at ``max_speed``), its
+    velocity tracked at ``λ = 4 ζ² k`` (:class:`TrackVelocity`, an acceleration prior) for torque joints,
+    capped by braking only (:class:`PostureSettings`)."""
     cfg = arm.posture
-    field = PostureAttractor(cfg.gain, cfg.max_speed or None, _braking(arm, links))
     if arm.actuator.kind != "torque":
-        return field
+        return PostureAttractor(cfg.gain, cfg.max_speed or None)
+    field = PostureAttractor(cfg.gain, None, _braking(arm, links))
     return TrackVelocity(field, 4 * cfg.damping_ratio**2 * cfg.gain)
 
 
