@@ -22,6 +22,7 @@ that a change of the machine's load hits all alike), and each figure is the medi
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 
 import torch
@@ -71,6 +72,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1, as the reference)")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
+    load_before = os.getloadavg()
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, medians of {args.rounds} interleaved rounds")
     keys = [
         (mode, links, batch)
@@ -114,7 +116,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 "reference_cycle_ms": ref_cycle,
             }
         )
-    write_results("bench_ie", rows, rounds=args.rounds, steps=args.steps)
+    load = {"load_before": load_before, "load_after": os.getloadavg()}  # (1, 5, 15 min): a shared machine's load slows every row
+    print(f"load averages {load['load_before']} before, {load['load_after']} after")
+    write_results("bench_ie", rows, rounds=args.rounds, steps=args.steps, **load)
     return rows
 
 
