@@ -91,3 +91,11 @@ def test_run_times_merge_keeps_the_other_tasks_rows_with_their_command(bench, tm
     rows = json.loads((tmp_path / "run_times.json").read_text())["rows"]
     assert [r["task"] for r in rows] == ["reach", "tmaze"] and "command" not in rows[0]
     assert rows[1]["command"] == first["command"] and rows[1]["uptime"] == [first["uptime_before"], first["uptime_after"]]
+
+
+def test_hybrid_seeds_writes_a_row_per_task_and_seed_set(bench, tmp_path):
+    hybrid = bench("hybrid_seeds")
+    assert hybrid.main(["--tasks", "pick_and_place", "--steps", "3"]) == 0
+    record = json.loads((tmp_path / "hybrid_seeds.json").read_text())
+    assert [(r["task"], r["seeds"]) for r in record["rows"]] == [("pick_and_place", "0-9"), ("pick_and_place", "100-109")]
+    assert all(len(r["steps_to_pick"]) == 10 for r in record["rows"])
