@@ -27,11 +27,13 @@ writes ``benchmarks/results/<date>-cpu.json`` (``--quick``: one small task, eage
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import time
 from dataclasses import dataclass, field
 
+import _results
 import torch
 from _results import write_results
 
@@ -141,6 +143,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--tasks", nargs="*", choices=list(ROWS), help="only these rows (default: all)")
     parser.add_argument("--eager", action="store_true", help="eager only")
     parser.add_argument("--quick", action="store_true", help="smoke test: reach, eager, batch 1 and 8, a few steps")
+    parser.add_argument("--merge", action="store_true", help="keep the stored rows of the rows not measured now")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     names = ["reach"] if args.quick else args.tasks or list(ROWS)
@@ -152,6 +155,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         f"{'agent-steps/s':>13s} {'compile s':>9s}  reference ms (agent / cycle)"
     )
     rows, name_of_results = [], time.strftime("%Y-%m-%d") + ("-cpu-quick" if args.quick else "-cpu")
+    kept = kept_rows(name_of_results, set(names)) if args.merge else []
     for name in names:
         row = ROWS[name]
         big = 8 if args.quick else row.big_batch
@@ -179,8 +183,18 @@ def main(argv: list[str] | None = None) -> list[dict]:
             }
             rows.append(record)
             print(_line(record), flush=True)
-        write_results(name_of_results, rows, steps=steps, rounds=rounds)  # after every row: a long run keeps what it measured
+        ordered = sorted(kept + rows, key=lambda r: list(ROWS).index(r["row"]))
+        write_results(name_of_results, ordered, steps=steps, rounds=rounds)  # after every row: a long run keeps its rows
     return rows
+
+
+def kept_rows(name: str, measured: set[str]) -> list[dict]:
+    """The stored rows of ``results/<name>.json`` not in ``measured``, each with the command that made it."""
+    path = _results.RESULTS / f"{name}.json"
+    if not path.exists():
+        return []
+    record = json.loads(path.read_text())
+    return [{"command": record["command"], **r} if "command" not in r else r for r in record["rows"] if r["row"] not in measured]
 
 
 def _ms(value: float | None, digits: int = 3) -> str:

@@ -27,8 +27,9 @@ MAX_GRAPHS = 8
 INDUCTOR_OPTIONS = {"cpp_wrapper": True, "memory_planning": True, "size_asserts": False}
 
 
-#: the recursion limit while inductor compiles: its memory planning recurses once per buffer of the graph, which
-#: for an IE arm unrolled over 16 substeps goes past Python's default 1000
+#: the recursion limit while inductor compiles: its memory planning recurses about once per buffer of the graph
+#: (in Python frames, which take no C stack), which for an IE pair unrolled over 16 substeps goes past Python's
+#: default 1000 (tested with this limit); a graph deeper still is compiled again without memory planning
 COMPILE_RECURSION_LIMIT = 100_000
 
 

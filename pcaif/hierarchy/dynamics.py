@@ -172,6 +172,12 @@ class Repulsion(nn.Module):
         super().__init__()
         self.register_buffer("obstacles", torch.tensor(list(obstacles)))
         self.register_buffer("parent_index", parent_index.clone())
+        # the links whose start is a parent link's end (a root's start is the base, which does not move) and
+        # those parents, as indices: a boolean mask would index with an output shape that depends on values,
+        # which inductor cannot compile (compile_update)
+        children = (parent_index > 0).nonzero()[:, 0]
+        self.register_buffer("child_links", children, persistent=False)
+        self.register_buffer("child_parents", parent_index[children] - 1, persistent=False)
         self.register_buffer("base", torch.as_tensor(base, dtype=torch.get_default_dtype()))
         self.radius, self.gain, self.entity = radius, gain, entity
 
@@ -186,9 +192,8 @@ class Repulsion(nn.Module):
         # a link whose closest point is its start (t = 0) leaves that joint to its parent, whose end it is
         push = self.gain * torch.relu(1 - dist / self.radius) * diff / dist * (t > 0)
         at_end, at_start = (t * push).sum(2), ((1 - t) * push).sum(2)  # (B, L, 2)
-        parents = self.parent_index - 1
-        has_parent = parents >= 0  # a root link's start is the base, which does not move
-        return position_force(x, self.entity, at_end.index_add(1, parents[has_parent], at_start[:, has_parent]))
+        at_parents = at_end.index_add(1, self.child_parents, at_start.index_select(1, self.child_links))
+        return position_force(x, self.entity, at_parents)
 
 
 class _PathAttractor(nn.Module):
