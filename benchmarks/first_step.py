@@ -1,7 +1,7 @@
 """How long each task makes a user wait before its first step: ``run_task(task, steps=1)``, imports excluded.
 
     python benchmarks/first_step.py                          # every task, into results/first_step.json
-    python benchmarks/first_step.py --tasks reach_avoid random_reach --set random_reach:mode=avoid
+    python benchmarks/first_step.py --tasks reach_avoid random_reach --set random_reach:mode=avoid --merge
 
 Each task runs in a fresh process that first imports torch, TensorBoard, matplotlib, pcaif and the task's module (not
 timed), then times ``pcaif.runner.run_task(task, overrides={"steps": 1, ...}, progress=False)``: resolving
@@ -20,6 +20,7 @@ import os
 import subprocess
 import sys
 
+import _results
 from _results import write_results
 
 CHILD = r"""
@@ -61,24 +62,38 @@ def time_task(task: str, overrides: dict) -> dict:
     return row | json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def parse_sets(sets: list[str]) -> dict[str, dict]:
-    """``["task:key=value", ...]`` → ``{task: {key: value}}`` (values parsed as YAML scalars)."""
+def parse_sets(sets: list[str]) -> dict[str, list[dict]]:
+    """``["task:key=value,key=value", ...]`` → ``{task: [{key: value, ...}, ...]}``: one more run of ``task`` an
+    item (values parsed as YAML scalars)."""
     import yaml
 
-    out: dict[str, dict] = {}
+    out: dict[str, list[dict]] = {}
     for item in sets:
-        task, _, assignment = item.partition(":")
-        key, _, value = assignment.partition("=")
-        if not key or not value:
-            raise SystemExit(f"--set wants task:key=value, got {item!r}")
-        out.setdefault(task, {})[key] = yaml.safe_load(value)
+        task, _, assignments = item.partition(":")
+        overrides = {}
+        for assignment in assignments.split(","):
+            key, _, value = assignment.partition("=")
+            if not key or not value:
+                raise SystemExit(f"--set wants task:key=value[,key=value], got {item!r}")
+            overrides[key] = yaml.safe_load(value)
+        out.setdefault(task, []).append(overrides)
     return out
+
+
+def kept_rows(measured: set[str]) -> list[dict]:
+    """The stored rows of the tasks not in ``measured``, each with the ``command`` and ``date`` of its run."""
+    path = _results.RESULTS / "first_step.json"
+    if not path.exists():
+        return []
+    old = json.loads(path.read_text())
+    return [{"command": old["command"], "date": old["date"]} | row for row in old["rows"] if row["task"] not in measured]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="*", help="only these tasks (default: every task)")
-    parser.add_argument("--set", nargs="*", default=[], help="task:key=value overrides; a task named twice runs twice")
+    parser.add_argument("--set", nargs="*", default=[], help="task:key=value[,key=value]: one more run of the task with these")
+    parser.add_argument("--merge", action="store_true", help="keep the stored rows of the tasks not measured now")
     parser.add_argument("--note", default="", help="what else ran on the machine, kept with the figures")
     args = parser.parse_args(argv)
     from pcaif.tasks import list_tasks
@@ -86,9 +101,11 @@ def main(argv: list[str] | None = None) -> int:
     extra = parse_sets(args.set)
     rows = []
     for task in args.tasks or list(list_tasks()):
-        for overrides in [{}] + ([extra[task]] if task in extra else []):
+        for overrides in [{}, *extra.get(task, [])]:
             rows.append(time_task(task, overrides))
             print(json.dumps(rows[-1]), flush=True)
+    if args.merge:
+        rows = sorted(rows + kept_rows({row["task"] for row in rows}), key=lambda row: row["task"])
     write_results("first_step", rows, note=args.note)
     return 0
 
