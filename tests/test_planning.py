@@ -137,16 +137,8 @@ def test_clearance_is_the_signed_distance_of_every_link():
     assert bool((expected > 0).any()) and bool((expected < 0).any())  # both signs are exercised
 
 
-def winding(path: torch.Tensor, centre: torch.Tensor) -> float:
-    """The angle (radians) the hand of ``path (P, L)`` turns around ``centre (2,)``, summed step by step: its
-    sign says on which side of the obstacle the hand went (the path's class)."""
-    hand = planar_forward_kinematics(interpolate(path, 20), torch.tensor(LENGTHS, dtype=D64))[:, -1] - centre
-    turn = torch.atan2(hand[:, 1], hand[:, 0]).diff()
-    return float(torch.remainder(turn + math.pi, 2 * math.pi).sub(math.pi).sum())
-
-
 def adam_with_linear_decay(planner: PosturePlanner, start, target, obstacles, iters: int) -> torch.Tensor:
-    """The planner before its stages, written here: for every restart, Adam (``torch.optim.Adam``) with a rate
+    """The planner's algorithm with ``torch.optim.Adam``, written here: for every restart, Adam (``torch.optim.Adam``) with a rate
     decaying linearly to zero, on the final posture alone and then on the whole path from the straight
     line bent at its middle, each step projected into the limits; the restart without contact and of
     the lowest energy (at four times the samples) is kept. ``(B, K + 1, L)``."""
@@ -177,22 +169,13 @@ def adam_with_linear_decay(planner: PosturePlanner, start, target, obstacles, it
     return paths[best * b + torch.arange(b)]
 
 
-def test_staged_plan_takes_the_path_class_of_the_plain_adam_descent():
-    """On the two scenes of the first test, the staged planner and the plain Adam descent it replaced (written
-    above) both clear the disc along a dense check of the path and put the hand on the target, and go round
-    the disc on the same side (the sign of the hand's winding about its centre). Their energies differ
-    (5.97 and 5.71 staged, 4.82 and 7.47 plain, when written): two descents of one energy to nearby minima."""
+def test_written_out_adam_equals_torch_optim_adam():
+    """The planner's Adam is ``torch.optim.Adam``'s update written out (it avoids the optimiser's import of
+    ``torch._dynamo``): on the two scenes of the first test, the chosen paths of both agree to rounding."""
     target, obstacles = scenes()
-    radii, lengths = torch.tensor([RADIUS], dtype=D64), torch.tensor(LENGTHS, dtype=D64)
     planner = PosturePlanner(arm(), -1, [RADIUS], MARGIN, LOWER, UPPER, **PLAN)
-    staged = planner(START, target, obstacles).waypoints
-    plain = adam_with_linear_decay(planner, START, target, obstacles, PLAN["iters"])
-    for b in range(2):
-        for path in (staged[b], plain[b]):
-            assert signed_clearance(interpolate(path, DENSE), obstacles[b], radii).min() > 0
-            assert (planar_forward_kinematics(path[-1], lengths)[-1] - target[b]).norm() < 5e-3
-        turns = winding(staged[b], obstacles[b, 0]), winding(plain[b], obstacles[b, 0])
-        assert min(abs(t) for t in turns) > 0.1 and turns[0] * turns[1] > 0, turns
+    plan = planner(START, target, obstacles)
+    assert_close(plan.waypoints, adam_with_linear_decay(planner, START, target, obstacles, PLAN["iters"]), EXACT)
 
 
 def test_segments_equal_the_repeated_transforms_on_a_tree_with_a_moved_base():
@@ -208,20 +191,6 @@ def test_segments_equal_the_repeated_transforms_on_a_tree_with_a_moved_base():
     frames = ie.chain_from_angles(postures)
     assert_close(ends, frames[..., :2], EXACT)
     assert_close(starts, ie.parent_frames(frames)[..., :2], EXACT)
-
-
-def test_posture_residuals_square_to_the_energy_of_a_posture():
-    """``residuals`` are the one-posture energy's square roots: ``Σ r² = E`` for a path of no steps, at postures
-    where the goal, the contact and the narrow-pass terms all act."""
-    g = torch.Generator().manual_seed(4)
-    planner = PosturePlanner(arm(), -1, [RADIUS, 0.2], 0.3)
-    postures = 0.5 * torch.randn(6, 3, generator=g, dtype=D64)
-    target = torch.randn(6, 2, generator=g, dtype=D64)
-    hands = planar_forward_kinematics(postures, torch.tensor(LENGTHS, dtype=D64))
-    obstacles = torch.stack([hands[:, 2] + 0.1, hands[:, 1] + 0.4], 1)  # (6, 2, 2): one inside, one near
-    terms = planner.terms(postures.unsqueeze(1), target, obstacles)
-    assert bool((terms["contact"] > 0).all() and (terms["narrow"] > 0).all())
-    assert_close(planner.residuals(postures, target, obstacles).square().sum(1), planner.energy(terms), EXACT)
 
 
 # an L-shaped path in 2-D joint space: 2 along θ₁, then 1 along θ₂ (length S = 3)
@@ -324,12 +293,6 @@ def planner(**kwargs) -> PosturePlanner:
         (lambda: planner(restarts=0), "restarts"),
         (lambda: planner(iters=0), "iters"),
         (lambda: planner(max_step=0.0), "max_step"),
-        (lambda: planner(patience=0), "patience"),
-        (lambda: planner(halvings=0), "halvings"),
-        (lambda: planner(coarse=0), "coarse"),
-        (lambda: planner(keep=0), "keep"),
-        (lambda: planner(tolerance=1.0), "tolerance"),
-        (lambda: planner(tolerance=-1e-3), "tolerance"),
     ],
 )
 def test_bad_arguments_are_rejected(build, match):

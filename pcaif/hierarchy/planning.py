@@ -18,19 +18,9 @@ the squared distance of the last posture's link from the target, the path's "act
 evenly spaced postures on a straight line in joint space), the clearance ``d`` of every link from every
 obstacle's edge at ``samples`` postures interpolated along each step (a contact, ``d < 0``, costs
 ``w_o``; a pass narrower than the margin ``m`` the smaller ``w_m``), and a penalty on steps longer than ``δ``, without which the descent can jump through an
-obstacle between two checked postures. It works in stages, every step projected into the joint limits:
-
-1. the final posture of every restart alone (inverse kinematics with the obstacles and limits), by
-   Levenberg–Marquardt on the residuals whose squares make the energy (:meth:`PosturePlanner.solve_posture`);
-2. every restart's whole path in ``K / coarse`` steps, by Adam (:meth:`PosturePlanner.descend`: each path
-   with its own rate, halved ``halvings`` times, each after ``patience`` steps without a relative
-   improvement of ``tolerance``; the work of a step is that of the paths still moving);
-3. the ``keep`` best paths of each element: their final postures solved again from where the paths end,
-   their inner postures interpolated to ``K`` steps and polished between the fixed ends with a rate that
-   decays to zero.
-
-The path is then checked four times as finely, and the best of each batch element is the one without
-contact, then with the smallest energy.
+obstacle between two checked postures. Each Adam step is followed by a projection into the joint
+limits. The path is then checked four times as finely, and the best of each batch element is the one
+without contact, then with the smallest energy.
 
 :class:`PosturePath` is the dynamics of the intrinsic unit that follows it: its velocity prior moves
 the believed angles along the path at a given speed and pulls them back onto it.
@@ -88,19 +78,13 @@ class PosturePlanner:
         restarts: starting paths per batch element: the straight one, then ones bent at their middle by
             ``± spread`` (radians) on each joint in turn, then by random offsets of size ``spread``; each
             restart also starts its final posture from the start posture moved by its bend.
-        iters, lr: the most Adam steps of stage 2 (stage 3 takes ``iters // 3``, each Levenberg–Marquardt solve
-            ``iters // 10``) and Adam's initial rate (radians; stage 3 starts at ``lr / 4``).
+        iters, lr: Adam steps and initial learning rate (radians), per stage.
         spread: size of the restarts' bends (radians).
         goal_weight, obstacle_weight, margin_weight, step_weight: ``w_g``, ``w_o``, ``w_m``, ``w_s``: a
             contact or a long step costs more than a missed target, which costs more than a narrow pass.
             A weak step penalty lets the contact term split a path that crosses an obstacle and stretch
             the step between the halves over it.
         seed: of the bends.
-        patience, tolerance, halvings: the stopping rule of each path's descent (:meth:`descend`): its rate
-            is halved after ``patience`` steps without a relative improvement of ``tolerance``, and it
-            stops after ``halvings`` halvings (at ``lr / 2^halvings``).
-        coarse, keep: stage 2 plans in ``waypoints // coarse`` steps; stage 3 polishes the ``keep`` best
-            paths of each element.
 
     Raises:
         ValueError: a radius ≤ 0, a negative margin, limits of the wrong shape or with lower ≥ upper, a bad
@@ -128,23 +112,15 @@ class PosturePlanner:
         margin_weight: float = 1e3,
         step_weight: float = 1e6,
         seed: int = 0,
-        patience: int = 5,
-        tolerance: float = 3e-3,
-        halvings: int = 5,
-        coarse: int = 4,
-        keep: int = 2,
     ):
         links = len(ie.body)
         if not -links <= link < links:
             raise ValueError(f"posture planner: link {link} is not a link of this {links}-link body")
-        counts = (("waypoints", waypoints), ("samples", samples), ("restarts", restarts), ("iters", iters))
-        for name, value in (*counts, ("patience", patience), ("halvings", halvings), ("coarse", coarse), ("keep", keep)):
+        for name, value in (("waypoints", waypoints), ("samples", samples), ("restarts", restarts), ("iters", iters)):
             if value < 1:
                 raise ValueError(f"posture planner: {name} must be >= 1, got {value}")
         if max_step <= 0:
             raise ValueError(f"posture planner: max_step must be > 0, got {max_step}")
-        if not 0 <= tolerance < 1:
-            raise ValueError(f"posture planner: tolerance must be in [0, 1), got {tolerance}")
         if (lower is None) != (upper is None):
             raise ValueError("posture planner: give both joint limits (lower and upper) or neither")
         self.limits = None
@@ -179,8 +155,6 @@ class PosturePlanner:
         )
         self.max_step, self.weights = max_step, (goal_weight, obstacle_weight, margin_weight, step_weight)
         self.seed = seed
-        self.patience, self.tolerance, self.halvings = patience, tolerance, halvings
-        self.coarse, self.keep = coarse, min(keep, restarts)
 
     def dense(self, path: torch.Tensor, samples: int) -> torch.Tensor:
         """``(N, K + 1, L)`` → ``(N, K · samples + 1, L)``: the postures checked for contact."""
@@ -189,16 +163,10 @@ class PosturePlanner:
         return torch.cat([steps.flatten(1, 2), path[:, -1:]], dim=1)
 
     def terms(
-        self,
-        path: torch.Tensor,
-        target: torch.Tensor,
-        obstacles: torch.Tensor,
-        samples: int | None = None,
-        max_step: float | None = None,
+        self, path: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor, samples: int | None = None
     ) -> dict[str, torch.Tensor]:
         """The energy's terms ``(N,)`` of paths ``(N, K + 1, L)`` for targets ``(N, 2)`` and obstacles ``(N, O, 2)``,
-        the obstacles checked at ``samples`` postures a step and steps longer than ``max_step`` penalised
-        (defaults: the planner's)."""
+        the obstacles checked at ``samples`` postures a step (default the planner's)."""
         n, points, links = path.shape
         end = self.segments(path[:, -1])[1][:, self.link]
         dense = self.dense(path, samples or self.samples)
@@ -207,7 +175,7 @@ class PosturePlanner:
         return {
             "goal": (end - target).square().sum(-1),
             "action": (points - 1) * steps.square().sum(-1),
-            "long_steps": torch.relu(steps - (max_step or self.max_step)).square().sum(-1),
+            "long_steps": torch.relu(steps - self.max_step).square().sum(-1),
             "contact": torch.relu(-clearance).square().sum((1, 2, 3)),
             "narrow": torch.relu(self.margin - clearance).square().sum((1, 2, 3)),
             "clearance": clearance.amin((1, 2, 3)),
@@ -262,146 +230,45 @@ class PosturePlanner:
         clear = energy.masked_fill(contact, float("inf"))
         return torch.where(contact.all(0), energy.argmin(0), clear.argmin(0))
 
-    def descend(self, params: torch.Tensor, energy, progress=None, polish: bool = False) -> None:
-        """Adam on every row of ``params (N, …)`` in place, each row with its own learning rate and its own stop.
-
-        ``energy(theta, rows)`` gives the ``(n,)`` energies of the rows ``rows`` (indices) at ``theta (n, …)``; a
-        row's gradient is its own energy's. Each step is followed by a projection into the joint limits. A
-        row's rate starts at ``lr`` and is halved when its energy has not fallen below ``(1 − tolerance)`` times
-        its best for ``patience`` steps; after ``halvings`` halvings the row has converged and drops out of the
-        computation (the steps of the others cost only their rows). At most ``iters`` steps. With ``polish``,
-        instead, ``iters // 3`` steps from ``lr / 4`` decaying linearly to zero (a refinement of a converged
-        path that ends converged). ``progress``, a tqdm bar, is advanced by one a step.
-        """
-        iters, rate = (self.iters // 3 or 1, self.lr / 4) if polish else (self.iters, self.lr)
-        n, view = params.shape[0], (-1,) + (1,) * (params.dim() - 1)
+    def descend(self, params: torch.Tensor, energy, progress=None) -> None:
+        """``iters`` Adam steps on ``energy(params).sum()`` (each batch element's energy is its own), with a
+        learning rate that decays linearly to zero, each followed by a projection into the joint limits;
+        ``progress``, a tqdm bar, is advanced by one a step. Adam is written out (``torch.optim.Adam``'s update
+        with its default moments, the same numbers): the optimiser class imports ``torch._dynamo`` on first
+        use, 1.4 s of a first plan."""
         (beta1, beta2), eps = ADAM_BETAS, ADAM_EPS
         first, second = torch.zeros_like(params), torch.zeros_like(params)
-        lr = torch.full((n,), rate, dtype=params.dtype, device=params.device)
-        best = torch.full_like(lr, float("inf"))
-        stalled = torch.zeros(n, dtype=torch.long, device=params.device)
-        halved = torch.zeros_like(stalled)
-        rows = torch.arange(n, device=params.device)
-        for i in range(iters):
-            if polish:
-                lr.fill_(rate * (1 - i / iters))
-            theta = params.detach()[rows].requires_grad_(True)
-            e = energy(theta, rows)
+        for i in range(self.iters):
+            lr = self.lr * (1 - i / self.iters)  # decays to 0: a converged path
             # the gradient of the path alone: the body's own parameters (learnable lengths) get none
-            (grad,) = torch.autograd.grad(e.sum(), theta)
-            m = first[rows] = beta1 * first[rows] + (1 - beta1) * grad
-            v = second[rows] = beta2 * second[rows] + (1 - beta2) * grad.square()
-            step = (m / (1 - beta1 ** (i + 1))) / ((v / (1 - beta2 ** (i + 1))).sqrt() + eps)
-            new = theta.detach() - lr[rows].view(view) * step
-            new = self._project(new)
+            (grad,) = torch.autograd.grad(energy(params).sum(), params)
             with torch.no_grad():
-                params[rows] = new
-            e = e.detach()
-            improved = e < best[rows] - self.tolerance * best[rows].abs()
-            best[rows] = torch.minimum(best[rows], e)
-            stalled[rows] = torch.where(improved, 0, stalled[rows] + 1)
-            plateau = rows[stalled[rows] >= self.patience]
-            lr[plateau], stalled[plateau], halved[plateau] = 0.5 * lr[plateau], 0, halved[plateau] + 1
+                first.mul_(beta1).add_(grad, alpha=1 - beta1)
+                second.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+                denom = (second.sqrt() / (1 - beta2 ** (i + 1)) ** 0.5).add_(eps)
+                params.addcdiv_(first, denom, value=-lr / (1 - beta1 ** (i + 1)))
+                if self.limits is not None:
+                    params.copy_(torch.maximum(torch.minimum(params, self.limits[1].to(params)), self.limits[0].to(params)))
             if progress is not None:
                 progress.update()
-            rows = rows if polish else rows[halved[rows] < self.halvings]
-            if len(rows) == 0:
-                break
-
-    def residuals(self, posture: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
-        """``(N, 2 + 2 L O)``: the residuals of one posture ``(N, L)`` whose squares sum to its energy (a path of
-        no steps): ``√w_g (p_link − v)``, ``√w_o max(0, −d)`` and ``√w_m max(0, m − d)`` for every link and obstacle."""
-        w_goal, w_obstacle, w_margin, _ = self.weights
-        end = self.segments(posture)[1][:, self.link]  # (N, 2)
-        clearance = self.clearance(posture.unsqueeze(1), obstacles).flatten(1)  # (N, L · O)
-        parts = [w_goal**0.5 * (end - target), w_obstacle**0.5 * torch.relu(-clearance)]
-        return torch.cat(parts + [w_margin**0.5 * torch.relu(self.margin - clearance)], dim=1)
-
-    def solve_posture(self, posture: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor, progress=None) -> torch.Tensor:
-        """The final postures ``(N, L)``: Levenberg–Marquardt on :meth:`residuals` from ``posture (N, L)``, each row
-        with its own damping, each step projected into the joint limits and kept only where it lowers the
-        energy. The Jacobian ``(N, R, L)`` of each row's ``R`` residuals takes one backward pass, batched over
-        them. A row stops when a kept step lowers its energy by less than a relative ``tolerance²`` or its
-        damping passes ``1e8`` (no step lowers it); all stop after ``iters // 10`` steps (a row still moving then
-        slides along a limit or an obstacle: the path's descents move its final posture further)."""
-        posture = posture.detach().clone()
-        damping = torch.full(posture.shape[:1], 1e-3, dtype=posture.dtype, device=posture.device)
-        rows = torch.arange(posture.shape[0], device=posture.device)
-        for _ in range(self.iters // 10 or 1):
-            theta, goal, obs = posture[rows].requires_grad_(True), target[rows], obstacles[rows]
-            res = self.residuals(theta, goal, obs)  # (n, R)
-            count = res.shape[1]  # one backward pass a residual (each row's are its own)
-            jac = torch.stack(
-                [torch.autograd.grad(res[:, i].sum(), theta, retain_graph=i + 1 < count)[0] for i in range(count)], 1
-            )
-            res = res.detach()  # jac: (n, R, L)
-            normal, lam = jac.mT @ jac, damping[rows, None, None]  # (n, L, L)
-            scaled = torch.diag_embed(normal.diagonal(dim1=1, dim2=2).clamp_min(1e-12))
-            step = torch.linalg.solve(normal + lam * scaled, -(jac.mT @ res.unsqueeze(-1))).squeeze(-1)
-            trial = self._project(theta.detach() + step)
-            with torch.no_grad():
-                before, after = res.square().sum(1), self.residuals(trial, goal, obs).square().sum(1)
-            better = after < before
-            posture[rows] = torch.where(better[:, None], trial, theta.detach())
-            damping[rows] = torch.where(better, damping[rows] / 3, damping[rows] * 2)
-            if progress is not None:
-                progress.update()
-            going = torch.where(better, after < (1 - self.tolerance**2) * before, damping[rows] < 1e8)
-            rows = rows[going]
-            if len(rows) == 0:
-                break
-        return posture
-
-    def _project(self, posture: torch.Tensor) -> torch.Tensor:
-        """``posture`` clamped into the joint limits (if any)."""
-        if self.limits is None:
-            return posture
-        return torch.maximum(torch.minimum(posture, self.limits[1].to(posture)), self.limits[0].to(posture))
 
     def _descend_paths(self, start, target, obstacles, progress) -> tuple[torch.Tensor, ...]:
-        """The stages of :meth:`__call__`: returns the paths ``(k · B, K + 1, L)`` of the ``k = keep`` best
-        restarts of every element, and their targets and obstacles."""
+        """The two descents of :meth:`__call__`: the start ``(R · B, 1, L)`` and the rest of every restart's path
+        ``(R · B, K, L)``, and the targets and obstacles repeated for the restarts."""
         start, target, obstacles = (t.detach() for t in (start, target, obstacles))
-        r, b = self.restarts, start.shape[0]
-        targets, obs = target.repeat(r, 1), obstacles.repeat(r, 1, 1)
+        targets, obs = target.repeat(self.restarts, 1), obstacles.repeat(self.restarts, 1, 1)
         bends = self.bends(start)  # (R · B, L)
         # 1. the final posture alone (inverse kinematics with the obstacles and limits), from the start
         #    posture moved by each restart's bend, so that the restarts explore several final postures
-        first = start.repeat(r, 1).unsqueeze(1)  # (R · B, 1, L)
-        last = self.solve_posture(first[:, 0] + bends, targets, obs, progress).unsqueeze(1)
-        # 2. every restart's path in coarse steps, from the straight line to that posture bent at its middle
-        steps = max(1, self.waypoints // self.coarse)
-        s = torch.linspace(0, 1, steps + 1, dtype=start.dtype, device=start.device)[1:, None]
-        free = first + s * (last - first) + torch.sin(torch.pi * s) * bends.unsqueeze(1)  # (R · B, K_c, L)
-        self._descend_path(first, free, None, targets, obs, progress)
-        # 3. the best restarts of each element: their final postures solved again from where the paths end,
-        #    then the inner postures, interpolated to the path's own steps, polished between fixed ends
-        with torch.no_grad():  # contacts cost w_o in the energy: the lowest are the clear ones
-            path = torch.cat([first, free], 1)
-            energy = self.energy(self.terms(path, targets, obs, max_step=self.max_step * self.waypoints / steps))
-        kept = energy.view(r, b).argsort(dim=0)[: self.keep]  # (k, B)
-        rows = (kept * b + torch.arange(b, device=start.device)).flatten()  # (k · B,)
-        first, targets, obs = first[rows], targets[rows], obs[rows]
-        last = self.solve_posture(free[rows, -1], targets, obs, progress).unsqueeze(1)
-        path = torch.cat([path[rows, :-1], last], 1).transpose(1, 2)  # (k · B, L, K_c + 1)
-        path = nn.functional.interpolate(path, size=self.waypoints + 1, mode="linear", align_corners=True).transpose(1, 2)
-        inner = path[:, 1:-1].contiguous()
-        self._descend_path(first, inner, last, targets, obs, progress, polish=True)
-        return torch.cat([first, inner, last], 1), targets, obs
-
-    def _descend_path(self, first, free, last, targets, obs, progress, polish: bool = False) -> None:
-        """Descend the postures ``free (N, K', L)`` of the paths ``[first, free]`` (``last`` ``None``) or
-        ``[first, free, last]`` in place, in their steps: a coarse path has ``max_step`` scaled by ``K`` over its
-        steps, so that a step bounds the same stretch of joint space."""
-        if free.shape[1] == 0:
-            return
-        max_step = self.max_step * self.waypoints / (free.shape[1] + (last is not None))
-
-        def energy(th, rows):
-            path = torch.cat([first[rows], th] + ([] if last is None else [last[rows]]), 1)
-            return self.energy(self.terms(path, targets[rows], obs[rows], max_step=max_step))
-
-        self.descend(free, energy, progress, polish)
+        final = (start.repeat(self.restarts, 1) + bends).requires_grad_(True)
+        self.descend(final, lambda th: self.energy(self.terms(th.unsqueeze(1), targets, obs)), progress)
+        # 2. the whole path, from the straight line to that posture bent at its middle
+        s = torch.linspace(0, 1, self.waypoints + 1, dtype=start.dtype, device=start.device)[:, None]
+        fixed = start.repeat(self.restarts, 1).unsqueeze(1)
+        free = fixed + s[1:] * (final.detach().unsqueeze(1) - fixed) + torch.sin(torch.pi * s[1:]) * bends.unsqueeze(1)
+        free.requires_grad_(True)
+        self.descend(free, lambda th: self.energy(self.terms(torch.cat([fixed, th], 1), targets, obs)), progress)
+        return fixed, free, targets, obs
 
     @torch.enable_grad()
     def __call__(self, start: torch.Tensor, target: torch.Tensor, obstacles: torch.Tensor) -> PosturePlan:
@@ -422,13 +289,13 @@ class PosturePlanner:
         what = (
             f"planning a path of postures ({b} scene{'s' if b > 1 else ''}, {self.restarts} restarts, {self.waypoints} waypoints)"
         )
-        total = 2 * (self.iters // 10 or 1) + self.iters + (self.iters // 3 or 1)
-        with phase(what), bar(desc="planning", total=total, unit="iter") as steps, _one_thread():
-            paths, targets, obs = self._descend_paths(start, target, obstacles, steps)
+        with phase(what), bar(desc="planning", total=2 * self.iters, unit="iter") as steps, _one_thread():
+            fixed, free, targets, obs = self._descend_paths(start, target, obstacles, steps)
         with torch.no_grad():
+            paths = torch.cat([fixed, free], 1)
             terms = self.terms(paths, targets, obs, samples=4 * self.samples)  # checked four times as finely
-            energy = self.energy(terms).view(self.keep, b)
-            contact = (terms["clearance"] <= 0).view(self.keep, b)
+            energy = self.energy(terms).view(self.restarts, b)
+            contact = (terms["clearance"] <= 0).view(self.restarts, b)
             best = self.select(energy, contact)
             pick = best * b + torch.arange(b, device=start.device)
             return PosturePlan(
@@ -442,8 +309,8 @@ class PosturePlanner:
 @contextlib.contextmanager
 def _one_thread():
     """Run the planner's descents on one intra-op thread, then restore the count: its tensors are small
-    (some thousand postures), and on a 2-core machine two threads made the old planner 2.5 times slower
-    (11.1 s instead of 4.4 s for reach_avoid, idle), more under load."""
+    (some thousand postures), and on a 2-core machine two threads made it 2.5 times slower (11.1 s
+    instead of 4.4 s for reach_avoid, idle), far more under load."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
