@@ -24,6 +24,11 @@ Two hybrid levels (:class:`~pcaif.hybrid.HybridLevels`):
 * ``hold`` on the intrinsic unit, over the angles of the self and the tool pathway: stay; the tool pathway's angles
   toward the self's.
 
+Both read their targets as given (``HybridLevel.targets``): the potential pathways' hands and the self's angles are
+left to their own evidence. Without it, the self's hand pulled toward the ball pathway's pulled that one toward the
+self's, and once the tip reached the ball the two hands' orientations parted (norms 1.22 and 0.67, the ball pathway's
+virtual link stretched by 70–116 and its length belief at 169: ten seeds, measured).
+
 Their causes are the ``reach`` and ``hold`` modalities of the discrete model (:mod:`.discrete`), linked by a
 :class:`~pcaif.hybrid.HybridInterface` that also observes the grasp and the tip at the ball. Positions are in model
 units (plant units / ``body.unit_length()``), the IE arm's convention.
@@ -54,6 +59,9 @@ VIRTUAL = (TOOL, BALL)  #: the pathways with a virtual level, in the order of th
 ORIENTATION = slice(2, 4)
 HAND_CHAIN = range(HAND + 1)  #: the arm's links
 UNITS = ("intrinsic", "extrinsic", "tool_intrinsic", "tool_extrinsic")
+#: the entries the levels' intentions read as given (``HybridLevel.targets``): the tool and ball pathways' hand frames
+#: (``reach``) and the self's angles (``hold``)
+REACH_TARGETS, HOLD_TARGETS = tuple(range(4, 12)), tuple(range(4))
 
 
 def reach_intentions(gain: float) -> Intentions:
@@ -114,6 +122,7 @@ def hybrid_levels(cfg: ToolUseConfig, pi_i: Precision, pi_e: Precision) -> Hybri
             window=cfg.plan.window,
             posterior_precision=pi_reach,
             entries=(slice(None), HAND, slice(None)),
+            targets=REACH_TARGETS,
         ),
         HybridLevel(
             "hold",
@@ -122,6 +131,7 @@ def hybrid_levels(cfg: ToolUseConfig, pi_i: Precision, pi_e: Precision) -> Hybri
             window=cfg.plan.window,
             posterior_precision=pi_hold.reshape(-1),
             entries=(slice(SELF, TOOL + 1), slice(None)),
+            targets=HOLD_TARGETS,
         ),
     ]
     shapes = {"intrinsic": (ENTITIES, links), "extrinsic": (ENTITIES, links, 4)}
