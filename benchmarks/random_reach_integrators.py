@@ -18,6 +18,7 @@ import os
 import time
 import warnings
 
+import _results
 import torch
 from _results import write_results
 
@@ -50,6 +51,16 @@ def run(mode: str, setting: str, seed: int, steps: int | None) -> dict:
     return row | {k: metrics[k] for k in KEPT if k in metrics} | {"ms_per_step": round(result.ms_per_step, 2)}
 
 
+def kept_rows(modes: set[str]) -> list[dict]:
+    """The stored rows of the modes not in ``modes``, each with the ``command``, ``date`` and ``note`` of its run."""
+    path = _results.RESULTS / "random_reach_integrators.json"
+    if not path.exists():
+        return []
+    old = json.loads(path.read_text())
+    since = {"command": old["command"], "date": old["date"], "note": old.get("note", "")}
+    return [since | row for row in old["rows"] if row["mode"] not in modes]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", nargs="*", type=int, default=[100, 101, 102])
@@ -57,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settings", nargs="*", default=list(SETTINGS), choices=list(SETTINGS))
     parser.add_argument("--steps", type=int, default=None, help="steps a run (default: the YAML's)")
     parser.add_argument("--note", default="", help="what else ran on the machine, kept with the figures")
+    parser.add_argument("--merge", action="store_true", help="keep the stored rows of the modes not run now")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     warnings.simplefilter("ignore")  # the planner's warning about a bad plan shows in the metrics
@@ -66,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
             for setting in args.settings:  # interleaved, so that both see the same load
                 rows.append(run(mode, setting, seed, args.steps))
                 print(json.dumps(rows[-1]), flush=True)
+    if args.merge:
+        rows = kept_rows(set(args.modes)) + rows
     write_results("random_reach_integrators", rows, note=args.note)
     return 0
 
