@@ -8,7 +8,8 @@
   ``check_metrics.py``), beside the paper's reference code as measured in the design notes;
 * ``run_times``: how long each task takes as configured (``run_times.py``), with the machine's load;
 * ``bench_affordances``, ``bench_ie``, ``bench_discrete``: what those scripts measured, with their command,
-  machine and date.
+  machine and date;
+* ``bench_cycle``: ``bench_cycle.py``'s newest ``<date>-cpu.json``, each row beside the reference code's figures.
 """
 
 from __future__ import annotations
@@ -107,6 +108,37 @@ def bench_ie() -> str:
     return "\n".join(lines)
 
 
+def _latest_cpu_cycle() -> dict:
+    """The newest ``<date>-cpu.json`` of ``bench_cycle.py``."""
+    paths = sorted(RESULTS.glob("[0-9][0-9][0-9][0-9]-[0-9][0-9]-[0-9][0-9]-cpu.json"))
+    return json.loads(paths[-1].read_text())
+
+
+def bench_cycle() -> str:
+    record = _latest_cpu_cycle()
+    head = (
+        "| task | K | mode | update ms | step ms | cycle ms | speed-up over the reference cycle | agent-steps/s (batch) "
+        "| compile s | reference ms (agent / cycle) |"
+    )
+    lines = [_source(record), "", head, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    earlier: list[str] = []  # the commands of rows kept from an earlier run (bench_cycle.py --merge)
+    for r in record["rows"]:
+        mark = ""
+        if "command" in r:
+            earlier += [r["command"]] if r["command"] not in earlier else []
+            mark = f" [{earlier.index(r['command']) + 1}]"
+        ref_agent, ref_cycle = r["reference_agent_ms"], r["reference_cycle_ms"]
+        parts = [f"{r[k]:.3f}" if r[k] is not None else "—" for k in ("update_ms", "step_ms", "cycle_ms")]
+        speedup = f"{ref_cycle / r['cycle_ms']:.1f}×" if ref_cycle else "—"
+        ref = f"{ref_agent if ref_agent is not None else '—'} / {ref_cycle}"
+        lines.append(
+            f"| {r['label']}{mark} | {r['substeps']} | {r['mode']} | {' | '.join(parts)} | {speedup} | "
+            f"{r['agent_steps_per_s']:,.0f} ({r['big_batch']}) | {r['compile_s']:.0f} | {ref} |"
+        )
+    lines += [""] * bool(earlier) + [f"[{i}] measured by `{command}`" for i, command in enumerate(earlier, 1)]
+    return "\n".join(lines)
+
+
 def bench_discrete() -> str:
     record = _load("bench_discrete")
     head = "| world | horizon (policies) | batch | pcaif eager | pcaif compiled | pymdp (jit) |"
@@ -154,6 +186,7 @@ TABLES = {
     "run_times": run_times,
     "bench_affordances": bench_affordances,
     "bench_ie": bench_ie,
+    "bench_cycle": bench_cycle,
     "bench_discrete": bench_discrete,
 }
 

@@ -269,10 +269,12 @@ def test_compiled_update_of_a_lambda_over_a_captured_tensor_equals_eager(mode):
         assert_close(compiled[key], eager[key], TOL, msg=key)
 
 
-@pytest.mark.parametrize("mode", ["functional", pytest.param("compiled", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["functional", "compiled"])
 def test_compiled_update_at_16_substeps_equals_eager(mode):
     """The IE pair at 16 substeps: one graph of 16 unrolled substeps (inductor's memory planning recursed
-    too deep on such graphs)."""
+    too deep on such graphs). Slow: the trace alone takes half a minute on a loaded machine, the
+    compilation about ten."""
     build = lambda: ie_pair(2, substeps=16)  # noqa: E731
     eager = trajectories(build, 3, "eager")
     with warnings.catch_warnings():
