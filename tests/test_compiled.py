@@ -6,7 +6,9 @@ the inductor-compiled graph. The agents cover two units linked top-down with int
 affordance agent), an IE pair linked at two orders (``jvp``) with cause paths and a learnable length, an
 IE tree at 4 substeps, a planned posture path (argmin, searchsorted, gather) and a repulsion (the planned
 arm), a joint following a cause path (substeps, inference mode) and a joint on a hand-written posture path
-(traced again for a new path shape, ``dt`` and batch size).
+(traced again for a new path shape, ``dt`` and batch size); every rollout task's agent as configured (at
+batch 2), a lambda likelihood over a captured tensor, 16 substeps; and the fallback to eager, with one
+warning, for an update that cannot be traced.
 
 An inductor compilation takes 3–20 s a graph on two cores (more for the first one of a process with an
 empty cache), so the "compiled" variants carry the ``slow`` marker; the default tier checks the same

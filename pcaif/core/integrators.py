@@ -90,7 +90,7 @@ class LinearlyImplicitEuler(Integrator):
 
     A step costs ``N`` Hessian-vector products (one batched backward pass) and a ``(B, N, N)``
     eigendecomposition. It runs eagerly only: traced for :meth:`~pcaif.Agent.compile_update` it raises
-    ``NotImplementedError``.
+    ``NotImplementedError``, and the compiled update then runs eagerly after one warning.
 
     Args:
         hessian_every: recompute ``H`` every this many steps and reuse its eigendecomposition in between
