@@ -1,6 +1,7 @@
 """Per-seed outcomes of the two deep hybrid tasks (issue 15) on the tuning seeds 0-9 and the report seeds 100-109.
 
     python benchmarks/hybrid_seeds.py            # both tasks, both seed sets (about 5 minutes on 2 cores)
+    python benchmarks/hybrid_seeds.py --tasks tool_use --lags   # and tool_use's lag stage by stage (stage_lags)
 
 Each task runs its ten scenes as one batch (``--set seeds=10``, from seed 0 and from seed 100), single-threaded, as
 configured; the rows are the metrics ``docs/tasks.md`` tabulates. Results: ``benchmarks/results/hybrid_seeds.json``.
@@ -25,10 +26,61 @@ KEYS = {
     ],
 }
 FIRST_SEEDS = (0, 100)  #: tuning seeds 0-9, report seeds 100-109
+MAX_SHIFT = 60  #: the longest lag (steps) :func:`best_shift` looks for
 
 
-def measure(task: str, seed: int, steps: int | None = None) -> dict:
-    """The ten scenes from ``seed`` of ``task`` (``steps``: the task's own when ``None``): the metrics of :data:`KEYS`."""
+def best_shift(leader, follower, window: int, max_shift: int = MAX_SHIFT):
+    """The lag of ``follower`` behind ``leader`` (both ``(T, B, 2)``) over the last ``window`` steps: per scene the shift
+    ``s`` in ``0..max_shift`` that minimises the mean ``|follower(t) − leader(t − s)|``, and that mean at ``s = 0``."""
+    import torch
+
+    steps = leader.shape[0]
+    max_shift = min(max_shift, steps // 2)
+    window = min(window, steps - max_shift)
+    errors = torch.stack(
+        [(follower[steps - window :] - leader[steps - window - s : steps - s]).norm(dim=-1).mean(0) for s in range(max_shift + 1)]
+    )  # (S, B)
+    return errors.argmin(0), errors[0]
+
+
+def stage_lags(job, data) -> dict:
+    """``tool_use``'s stick tip as each stage of the chain from the ball to the real arm puts it, and each one's lag
+    behind the real ball (:func:`best_shift`, the task's last steps): the ball pathway's virtual tip; its hand frame with
+    its ``[θ, l]``; the self's believed hand frame with that ``[θ, l]``; the self's believed angles through the kinematics
+    with it; the real tip. ``{stage: {"lag": [...], "distance": [...]}}`` per scene (steps; plant units)."""
+    import dataclasses
+
+    from models.tool_use.model import BALL, HAND, SELF, VIRTUAL
+    from pcaif.hierarchy import PlanarIE
+    from pcaif.hierarchy.tools import ANGLE, LENGTH, rototranslate
+    from pcaif.kinematics import BodySpec
+
+    cfg = job.cfg
+    body, scale = cfg.body.spec(), cfg.body.unit_length()
+    ie = PlanarIE(BodySpec([dataclasses.replace(link, length=link.length / scale) for link in body.links]))
+    tool = data["mu_x/tool_intrinsic"][:, :, 0, VIRTUAL.index(BALL)]  # (T, B, 2): the ball pathway's [θ, l]
+
+    def tip(hand):  # (T, B, 4) hand frames (model units) → the stick's far end (plant units)
+        return rototranslate(tool[..., ANGLE], tool[..., LENGTH], hand)[..., :2] * scale
+
+    frames = data["mu_x/extrinsic"][:, :, 0]  # (T, B, E, L, 4)
+    stages = {
+        "ball_pathway_virtual_tip": data["mu_x/tool_extrinsic"][:, :, 0, VIRTUAL.index(BALL), :2] * scale,
+        "ball_pathway_hand_frame": tip(frames[:, :, BALL, HAND]),
+        "self_hand_frame": tip(frames[:, :, SELF, HAND]),
+        "self_angles": tip(ie.chain_from_angles(data["mu_x/intrinsic"][:, :, 0, SELF])[..., HAND, :]),
+        "real_tip": data["info/stick_tip"],
+    }
+    out = {}
+    for name, path in stages.items():
+        lag, distance = best_shift(data["info/ball"], path, cfg.scene.last_steps)
+        out[name] = {"lag": lag.tolist(), "distance": [round(float(d), 2) for d in distance]}
+    return out
+
+
+def measure(task: str, seed: int, steps: int | None = None, lags: bool = False) -> dict:
+    """The ten scenes from ``seed`` of ``task`` (``steps``: the task's own when ``None``): the metrics of :data:`KEYS`,
+    and with ``lags`` (``tool_use``) :func:`stage_lags`."""
     import torch
 
     torch.set_num_threads(1)
@@ -36,16 +88,20 @@ def measure(task: str, seed: int, steps: int | None = None) -> dict:
 
     job, data = record_task(task, {"seed": seed, "seeds": 10} | ({} if steps is None else {"steps": steps}))
     metrics = job.metrics(data)
-    return {"task": task, "seeds": f"{seed}-{seed + 9}", **{k: metrics[k] for k in KEYS[task]}}
+    row = {"task": task, "seeds": f"{seed}-{seed + 9}", **{k: metrics[k] for k in KEYS[task]}}
+    if lags and task == "tool_use":
+        row["stage_lags"] = stage_lags(job, data)
+    return row
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="*", default=list(KEYS), choices=list(KEYS))
     parser.add_argument("--steps", type=int, help="steps a run (default: the task's; a smoke test's few)")
+    parser.add_argument("--lags", action="store_true", help="tool_use: also the lag of each stage (stage_lags)")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    rows = [measure(task, seed, args.steps) for task in args.tasks for seed in FIRST_SEEDS]
+    rows = [measure(task, seed, args.steps, args.lags) for task in args.tasks for seed in FIRST_SEEDS]
     write_results("hybrid_seeds", rows, load=os.getloadavg())
     return 0
 
