@@ -50,11 +50,17 @@ def test_each_scene_draws_its_own_directions_at_the_configured_speeds():
     assert len({(round(float(a), 6), round(float(b), 6)) for a, b in stick}) == 4
 
 
-def test_a_short_seeded_run_grasps_the_stick_reaches_the_ball_and_infers_the_length():
+@pytest.fixture(scope="module")
+def short_run():
+    """Seed 9, 300 steps (about 7 s): ``(job, data)``, shared by the tests of one short scene."""
+    return run_task("tool_use", seed=9, steps=300)
+
+
+def test_a_short_seeded_run_grasps_the_stick_reaches_the_ball_and_infers_the_length(short_run):
     """Seed 9, 300 steps (about 7 s). Measured: grasped at step 71, the tip within 30 of the ball at step 92, the length
     within 1 %, the tip 21.0 from the ball on average over steps 200–300, still closing in (in the ten-seed run this
     seed's last 500 steps average 16.4, its grasp and first reach are the same steps)."""
-    job, data = run_task("tool_use", seed=9, steps=300)
+    job, data = short_run
     m = job.metrics(data)
     assert m["tool_grasped"] == [True] and 0 < m["steps_to_grasp"][0] <= 80, m
     assert 0 < m["steps_to_ball"][0] <= 100, m
@@ -63,15 +69,15 @@ def test_a_short_seeded_run_grasps_the_stick_reaches_the_ball_and_infers_the_len
     assert float(tip.mean()) < 22.0, float(tip.mean())
 
 
-def test_the_ball_pathway_stays_a_rigid_arm_holding_a_rigid_stick():
+def test_the_ball_pathway_stays_a_rigid_arm_holding_a_rigid_stick(short_run):
     """Seed 9, 300 steps (the tip at the ball from step ~90). Oracles: geometry. Every believed hand orientation is a
     unit vector, and the ball pathway's virtual tip lies where its hand frame and its ``[θ, l]`` put it
     (``rototranslate``), with ``l`` the stick's real length. When the ``reach`` level's intention sent gradient to its
     targets (the self's hand pulled toward the ball pathway's pulled the ball pathway's toward the self's), the two hands'
     orientations parted from step ~195 to norms 1.22 (self) and 0.66 (ball pathway), the virtual link stretched by
     70-116 and the ball pathway's length belief fell to 169 (ten seeds, last 500 steps). Measured now over steps
-    200-300: norms within 0.01 of 1, the stretch below 3, the length 1 % off."""
-    job, data = run_task("tool_use", seed=9, steps=300)
+    200-300: norms within 0.016 of 1, the stretch at most 4.7, the length at most 4.3 % off (still settling)."""
+    job, data = short_run
     scale, window = job.cfg.body.unit_length(), slice(200, None)
     hands = data["mu_x/extrinsic"][window, 0, 0, :, HAND]  # (T, E, 4)
     norms = hands[..., 2:].norm(dim=-1)
