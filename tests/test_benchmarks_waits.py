@@ -3,26 +3,16 @@
 
 from __future__ import annotations
 
-import importlib
 import json
 import subprocess
-from pathlib import Path
 
 import pytest
 
-BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+# the smoke tests' fixture (each script imported with its results under tmp_path); pytest passes it by name
+from tests.test_benchmarks_smoke import BENCHMARKS, bench  # noqa: F401
 
 
-@pytest.fixture
-def bench(monkeypatch, tmp_path):
-    """Import a benchmark script by name, with its results written under ``tmp_path``."""
-    monkeypatch.syspath_prepend(str(BENCHMARKS))
-    results = importlib.import_module("_results")
-    monkeypatch.setattr(results, "RESULTS", tmp_path)
-    return importlib.import_module
-
-
-def test_first_step_times_a_task_and_parses_its_runs(bench, tmp_path):
+def test_first_step_times_a_task_and_parses_its_runs(bench, tmp_path):  # noqa: F811
     first_step = bench("first_step")
     assert first_step.parse_sets(["a:b=1,c=x", "a:b=2"]) == {"a": [{"b": 1, "c": "x"}, {"b": 2}]}
     with pytest.raises(SystemExit, match="task:key=value"):
@@ -33,7 +23,7 @@ def test_first_step_times_a_task_and_parses_its_runs(bench, tmp_path):
     assert 0 <= row["build_s"] <= row["first_step_s"] and len(row["load_before"]) == 3
 
 
-def test_random_reach_integrators_writes_a_row_a_run_and_merges(bench, tmp_path):
+def test_random_reach_integrators_writes_a_row_a_run_and_merges(bench, tmp_path):  # noqa: F811
     script = bench("random_reach_integrators")
     assert script.main(["--seeds", "0", "--modes", "moving", "--steps", "3", "--settings", "euler16"]) == 0
     assert script.main(["--seeds", "0", "--modes", "static", "--steps", "3", "--settings", "implicit_h4", "--merge"]) == 0
@@ -43,7 +33,7 @@ def test_random_reach_integrators_writes_a_row_a_run_and_merges(bench, tmp_path)
     assert 0 <= rows[1]["success_rate"] <= 1 and rows[1]["ms_per_step"] > 0
 
 
-def test_planner_before_after_plans_the_same_as_the_base(bench, tmp_path):
+def test_planner_before_after_plans_the_same_as_the_base(bench, tmp_path):  # noqa: F811
     """Against the revision this round started from, whose planner is the same algorithm: the same plan to
     rounding (the current one writes Adam out and computes the segments in closed form)."""
     root = BENCHMARKS.parent
