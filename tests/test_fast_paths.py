@@ -24,12 +24,10 @@ from pcaif.hierarchy.tools import rototranslate, rototranslate_jvp
 from pcaif.progress import showing
 from pcaif.runner import build_job, resolve_config
 from pcaif.tasks import get_task
-from tests.common import assert_close
+from tests.common import FAST_PATH, FINITE_DIFFERENCE, assert_close
 
 pytestmark = pytest.mark.usefixtures("float64_default")
 
-FAST_PATH = {"rtol": 1e-9, "atol": 1e-9}  #: float64, the same quantity by a different order of operations
-FINITE_DIFFERENCE = {"rtol": 1e-6, "atol": 1e-6}  #: central differences at step 1e-5: truncation O(1e-10)
 
 #: the tasks whose bodies the fast paths serve, with overrides that keep a test short
 TASKS = {
@@ -181,3 +179,30 @@ def test_euler_step_equals_the_papers_update(orders):
     assert_close(_descend(mu.clone().requires_grad_(), grad, dt, rate), expected, FAST_PATH)
     assert_close(_descend(mu, None, dt), mu + dt * shift(mu), FAST_PATH)
     assert not _descend(mu.clone().requires_grad_(), grad, dt).requires_grad
+
+
+def test_a_subclass_that_changes_forward_does_not_inherit_the_closed_form():
+    """A closed-form jvp is the derivative of its own class's ``forward``: a subclass that scales the output gets
+    ``torch.func.jvp`` of its own forward (oracle: the scaled closed form), unless it declares the closed form again."""
+
+    class Scaled(PlanarIE):
+        def forward(self, angles, x_e):
+            return 2.0 * super().forward(angles, x_e)
+
+    class Declared(PlanarIE):
+        jvp = PlanarIE.jvp
+
+    from pcaif.kinematics.tree import BodySpec
+
+    spec = BodySpec([{"name": f"l{j}", "parent": j - 1, "length": length} for j, length in enumerate([1.0, 1.5, 0.7])])
+    torch.manual_seed(0)
+    angles, d_angles = torch.randn(2, 1, 1, 3).unbind(0)
+    x_e, d_x_e = torch.randn(2, 1, 1, 3, 4).unbind(0)
+    plain = PlanarIE(spec).double()
+    closed = plain.jvp((angles, x_e), (d_angles, d_x_e))
+    scaled = Scaled(spec).double()
+    value, motion = jvp_module.jvp(scaled, (angles, x_e), (d_angles, d_x_e))
+    assert_close(value, 2.0 * closed[0], FAST_PATH)
+    assert_close(motion, 2.0 * closed[1], FAST_PATH)
+    declared = jvp_module.jvp(Declared(spec).double(), (angles, x_e), (d_angles, d_x_e))
+    assert_close(declared[1], closed[1], FAST_PATH)

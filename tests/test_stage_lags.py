@@ -8,6 +8,8 @@ from pathlib import Path
 
 import torch
 
+from tests.common import CONVERGED, assert_close
+
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
@@ -23,4 +25,4 @@ def test_a_circle_delayed_by_k_steps_lags_by_k_and_sits_one_chord_behind(monkeyp
     lag, distance = best_shift(leader[:, None].expand_as(follower), follower, window=500)
     assert lag.tolist() == delays
     chords = torch.tensor([2 * radius * math.sin(k * omega / 2) for k in delays], dtype=torch.float64)
-    torch.testing.assert_close(distance, chords, rtol=0, atol=1e-9)
+    assert_close(distance, chords, CONVERGED)

@@ -35,15 +35,26 @@ def load_jvp_decompositions() -> None:
 
 
 def jvp(fn: Callable, primals: tuple, tangents: tuple) -> tuple:
-    """``(fn(*primals), ∂fn · tangents)``: ``fn.jvp(primals, tangents)`` where ``fn`` defines one (a model's
-    derivative in closed form, e.g. :meth:`~pcaif.hierarchy.PlanarIE.jvp`), else ``torch.func.jvp``.
+    """``(fn(*primals), ∂fn · tangents)``: ``fn.jvp(primals, tangents)`` where ``fn``'s own class defines one (a
+    model's derivative in closed form, e.g. :meth:`~pcaif.hierarchy.PlanarIE.jvp`), else ``torch.func.jvp``.
 
     ``torch.func.jvp`` works for any differentiable function, but in eager mode each product of a tangent
     with a constant (a link length, a gain, a Python number) runs through torch's Python decompositions of
     zero tangents (``torch._refs``), a few times the cost of the function itself; a closed form avoids them.
-    A subclass that changes such a module's ``forward`` changes its ``jvp`` too, or sets ``jvp = None``.
+    A closed form is not inherited: a subclass may change what ``forward`` computes (``forward`` itself or a
+    method it calls), so its instances get ``torch.func.jvp`` unless the subclass declares the closed form
+    again (``jvp = Parent.jvp``, after checking that it still holds).
     """
-    closed = getattr(fn, "jvp", None)
-    if callable(closed):
-        return closed(primals, tangents)
+    if _closed_form(type(fn)):
+        return fn.jvp(primals, tangents)
     return torch.func.jvp(fn, primals, tangents)
+
+
+_CLOSED: dict[type, bool] = {}  #: whether a class itself declares a closed-form ``jvp`` (by class, computed once)
+
+
+def _closed_form(cls: type) -> bool:
+    found = _CLOSED.get(cls)
+    if found is None:
+        found = _CLOSED[cls] = callable(cls.__dict__.get("jvp"))
+    return found
