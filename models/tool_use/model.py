@@ -61,7 +61,9 @@ HAND_CHAIN = range(HAND + 1)  #: the arm's links
 UNITS = ("intrinsic", "extrinsic", "tool_intrinsic", "tool_extrinsic")
 #: the entries the levels' intentions read as given (``HybridLevel.targets``): the tool and ball pathways' hand frames
 #: (``reach``) and the self's angles (``hold``)
-REACH_TARGETS, HOLD_TARGETS = tuple(range(4, 12)), tuple(range(4))
+FRAME = 4  #: entries of a hand frame: ``[x, y, cos φ, sin φ]``
+REACH_TARGETS = tuple(e * FRAME + k for e in (TOOL, BALL) for k in range(FRAME))
+HOLD_TARGETS = tuple(HAND_CHAIN)
 
 
 def reach_intentions(gain: float) -> Intentions:

@@ -51,6 +51,18 @@ class Settings:
             if not (value >= 0 and math.isfinite(value)):
                 raise ConfigError(f"{name} must be finite and >= 0, got {value}")
 
+    def require_probability(self, *names: str) -> None:
+        """Raise unless every named field is a probability in ``(0, 1]``."""
+        for name in names:
+            if not 0 < getattr(self, name) <= 1:
+                raise ConfigError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+
+    def require_noise(self, *names: str) -> None:
+        """Raise unless every named field is a probability mass in ``[0, 1)`` (a noise spread over other outcomes)."""
+        for name in names:
+            if not 0 <= getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be in [0, 1), got {getattr(self, name)}")
+
     def require_length(self, length: int, *names: str) -> None:
         """Raise unless every named list field has ``length`` entries."""
         for name in names:

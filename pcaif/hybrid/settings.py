@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..core.settings import ConfigError, Settings
+from ..core.settings import Settings
 
 __all__ = ["PlanSettings"]
 
@@ -34,14 +34,3 @@ class PlanSettings(Settings):
         self.require_positive("reach_gain", "gamma")
         self.require_at_least(1, "period", "window", "horizon")
         self.require_probability("arrive")
-
-    def require_probability(self, *names: str) -> None:
-        """Raise unless each field is in ``(0, 1]``."""
-        for name in names:
-            if not 0 < getattr(self, name) <= 1:
-                raise ConfigError(f"{name} must be in (0, 1], got {getattr(self, name)}")
-
-    def require_noise(self, name: str) -> None:
-        """Raise unless the field is a probability mass in ``[0, 1)``."""
-        if not 0 <= getattr(self, name) < 1:
-            raise ConfigError(f"{name} must be in [0, 1), got {getattr(self, name)}")
