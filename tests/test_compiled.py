@@ -332,16 +332,11 @@ SLOW_TASKS = [
     "tool_use",
     "two_agents",
 ]
-#: tasks whose traced graph inductor cannot compile: boolean-mask indexing (``aten.nonzero``, an output shape that
-#: depends on values) in ``HybridLevels``' priors; they warn and run eagerly. Open: an index computed once from
-#: the mask (``index_select``, as ``Repulsion`` does) would compile.
-INDUCTOR_FAILS = {"pick_and_place", "tool_use"}
-NONZERO = pytest.mark.xfail(reason="boolean-mask indexing: inductor cannot compile aten.nonzero", strict=True)
 TASK_CASES = [
     *[(task, "functional") for task in QUICK_TASKS],
     *[pytest.param(task, "functional", marks=pytest.mark.slow) for task in SLOW_TASKS],
     *[
-        pytest.param(task, "compiled", marks=[pytest.mark.slow, *([NONZERO] if task in INDUCTOR_FAILS else [])])
+        pytest.param(task, "compiled", marks=pytest.mark.slow)
         for task in [*QUICK_TASKS, *SLOW_TASKS, "tmaze"]
     ],
 ]
@@ -374,6 +369,9 @@ def task_trajectories(task: str, mode: str, steps: int = 4) -> tuple[dict, list[
 def test_every_task_compiles_to_its_eager_update(task, mode):
     """Every rollout task's agent, traced (or compiled), takes the eager steps: beliefs, action, energies;
     only a task that cannot be traced warns, once."""
+    if task == "reacher":  # a Gymnasium MuJoCo environment: the gym extra
+        pytest.importorskip("gymnasium")
+        pytest.importorskip("mujoco")
     torch._dynamo.reset()
     (eager, _), (compiled, warned) = task_trajectories(task, "eager"), task_trajectories(task, mode)
     if task in FALLS_BACK:

@@ -342,6 +342,15 @@ def test_tmaze_agent_visits_the_cue_then_the_rewarded_arm():
     assert (loc[:, 0] == 3).all() and (loc[:, 1] == 1 + ctx[:, 1]).all()
 
 
+def test_tmaze_task_counts_only_complete_trials():
+    """A run shorter than a trial (3 observations) has no trial; 7 observations hold two and a partial one."""
+    from tests.common import run_task
+
+    for steps, trials in [(1, 0), (2, 0), (7, 2)]:
+        job, data = run_task("tmaze", steps=steps)
+        assert job.metrics(data)["trials"] == trials, steps
+
+
 def test_grid_world_agent_reaches_the_goal():
     w = grid_world(5, 5, goal=(4, 3))
     model = DiscreteModel(w.A, w.B, w.C, w.D)

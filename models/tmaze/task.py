@@ -54,7 +54,7 @@ class TMazeTask(Task):
     def _trials(self, data) -> dict[str, torch.Tensor]:
         """Per complete trial ``(K, B)``: location after each move, the context, the reward after the second."""
         k = data["info/location"].shape[0] // TRIAL_LENGTH
-        view = lambda key: data[f"info/{key}"][: k * TRIAL_LENGTH].reshape(k, TRIAL_LENGTH, -1)  # noqa: E731
+        view = lambda key: data[f"info/{key}"][: k * TRIAL_LENGTH].unflatten(0, (k, TRIAL_LENGTH))  # noqa: E731
         loc, ctx, rew = view("location"), view("context"), view("reward")
         return {"first": loc[:, 0], "second": loc[:, 1], "context": ctx[:, 1], "reward": rew[:, 1]}
 

@@ -546,7 +546,10 @@ class LevelDynamics(nn.Module):
             f = f + torch.einsum("lmij,blj->blmi", lv.velocity[ids].to(x), velocity)
         f = _cap(f, lv.max_speed[ids].to(x))  # padded entries stay 0
         eta = torch.einsum("blm,blmi->bli", lv.probs[:, ids].to(x), f)  # (B, Lu, n)
-        out = torch.zeros_like(flat).index_add(1, local[mask], eta[:, mask])
+        # padded entries (index 0, mask False) add an exact 0; no boolean indexing, whose shape depends on values
+        # (inductor cannot compile it)
+        eta = torch.where(mask, eta, torch.zeros_like(eta))
+        out = torch.zeros_like(flat).index_add(1, local.reshape(-1), eta.reshape(eta.shape[0], -1))
         return out.reshape(x.shape)
 
     def extra_repr(self) -> str:
