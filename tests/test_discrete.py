@@ -34,7 +34,7 @@ from pcaif.discrete import (
     tmaze,
 )
 from pcaif.rollout import Recorder, rollout
-from tests.common import assert_close
+from tests.common import assert_close, run_task
 
 #: a mean-field fixed point after many parallel iterations: converged to well below 1e-8 on these mild models
 FIXED_POINT = {"rtol": 1e-8, "atol": 1e-8}
@@ -344,8 +344,6 @@ def test_tmaze_agent_visits_the_cue_then_the_rewarded_arm():
 
 def test_tmaze_task_counts_only_complete_trials():
     """A run shorter than a trial (3 observations) has no trial; 7 observations hold two and a partial one."""
-    from tests.common import run_task
-
     for steps, trials in [(1, 0), (2, 0), (7, 2)]:
         job, data = run_task("tmaze", steps=steps)
         assert job.metrics(data)["trials"] == trials, steps

@@ -45,16 +45,6 @@ def jvp(fn: Callable, primals: tuple, tangents: tuple) -> tuple:
     method it calls), so its instances get ``torch.func.jvp`` unless the subclass declares the closed form
     again (``jvp = Parent.jvp``, after checking that it still holds).
     """
-    if _closed_form(type(fn)):
+    if callable(type(fn).__dict__.get("jvp")):
         return fn.jvp(primals, tangents)
     return torch.func.jvp(fn, primals, tangents)
-
-
-_CLOSED: dict[type, bool] = {}  #: whether a class itself declares a closed-form ``jvp`` (by class, computed once)
-
-
-def _closed_form(cls: type) -> bool:
-    found = _CLOSED.get(cls)
-    if found is None:
-        found = _CLOSED[cls] = callable(cls.__dict__.get("jvp"))
-    return found
