@@ -13,7 +13,7 @@ from .core.agent import Agent, StepOutput
 from .plants.base import Observation, Plant
 from .progress import bar, showing
 
-__all__ = ["Callback", "GradientRecorder", "Recorder", "RolloutResult", "rollout", "section"]
+__all__ = ["Callback", "GradientRecorder", "Recorder", "RolloutResult", "categorical", "rollout", "section"]
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +32,10 @@ class Recorder(Callback):
     """Keeps, for every step, the free energy and its terms, the action, every belief and the plant's info.
 
     After the run, :attr:`data` maps names to stacked CPU tensors ``(T, B, …)``: ``free_energy``,
-    ``term/<unit>/<term>``, ``action``, ``mu_x/<unit>``, ``mu_v/<unit>``, ``info/<key>``.
+    ``term/<unit>/<term>``, ``action``, ``mu_x/<unit>``, ``mu_v/<unit>``, ``categorical/<name>``, ``info/<key>``.
+    ``categorical/<name>`` holds what an agent with a ``categorical()`` method reports after each step (a
+    :class:`~pcaif.hybrid.HybridAgent`: every categorical cause's and hybrid level's ``v``, and its discrete
+    model's posteriors; see :func:`categorical`).
     """
 
     def __init__(self, keep_info: Sequence[str] | None = None):
@@ -55,12 +58,21 @@ class Recorder(Callback):
         for name, (mu_x, mu_v) in agent.beliefs().items():
             self._add(f"mu_x/{name}", mu_x)
             self._add(f"mu_v/{name}", mu_v)
+        for name, probs in categorical(agent).items():
+            self._add(f"categorical/{name}", probs)
         for key, value in info.items():
             if self.keep_info is None or key in self.keep_info:
                 self._add(f"info/{key}", value)
 
     def on_end(self):
         self.data = {k: torch.stack(v) for k, v in self._rows.items()}
+
+
+def categorical(agent) -> dict[str, torch.Tensor]:
+    """``agent.categorical()`` ``{name: (B, K)}`` (the hybrid causes and levels' ``v``, a discrete model's posteriors)
+    for an agent that has the method, else ``{}``: what the :class:`Recorder` and the TensorBoard sink log of it."""
+    method = getattr(agent, "categorical", None)
+    return method() if callable(method) else {}
 
 
 def section(data: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:

@@ -9,7 +9,7 @@ in :mod:`.model`, the plant in :mod:`.world`, the settings in :mod:`.config`, th
 from .config import ARM, FINGERS, GraspSettings, PickAndPlaceConfig, PlanSettings, SceneSettings
 from .discrete import discrete_agent
 from .model import hybrid_levels, pick_and_place_agent, reach_intentions
-from .task import PickAndPlaceTask, PlanRecorder
+from .task import PickAndPlaceTask
 from .world import PickAndPlaceWorld, ball_starts, pick_and_place_world
 
 __all__ = [
@@ -19,7 +19,6 @@ __all__ = [
     "PickAndPlaceConfig",
     "PickAndPlaceTask",
     "PickAndPlaceWorld",
-    "PlanRecorder",
     "PlanSettings",
     "SceneSettings",
     "ball_starts",

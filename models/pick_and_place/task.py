@@ -1,4 +1,4 @@
-"""``pick_and_place``: build the agent and its plant, record the plan, and measure the picks and the placements."""
+"""``pick_and_place``: build the agent and its plant, and measure the picks and the placements."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import torch
 from pcaif import Task
 from pcaif.kinematics import tree_forward_kinematics
 from pcaif.plotting import Curve, Panel, panel_figure, save_figure, subplots
-from pcaif.rollout import Callback, section
+from pcaif.rollout import section
 
 from .config import ARM, PickAndPlaceConfig
 from .discrete import GRIPS, INTENTIONS
@@ -17,24 +17,6 @@ from .model import BALL, SELF, pick_and_place_agent
 from .world import PLACED, pick_and_place_world
 
 log = logging.getLogger(__name__)
-
-
-class PlanRecorder(Callback):
-    """Keeps, every step, the hybrid levels' causes ``v`` (``plan/reach`` ``(T, B, 3)``, ``plan/grip`` ``(T, B, 2)``)."""
-
-    def __init__(self):
-        self._rows: dict[str, list[torch.Tensor]] = {}
-        self.data: dict[str, torch.Tensor] = {}
-
-    def on_start(self, agent, plant, obs):
-        self._rows.clear()
-
-    def on_step(self, t, out, obs, info, agent):
-        for name in ("reach", "grip"):
-            self._rows.setdefault(f"plan/{name}", []).append(agent.levels.probs_of(name).detach().cpu().clone())
-
-    def on_end(self):
-        self.data = {k: torch.stack(v) for k, v in self._rows.items()}
 
 
 def first_step(flags: torch.Tensor) -> torch.Tensor:
@@ -56,9 +38,6 @@ class PickAndPlaceTask(Task):
     def build(self):
         plant = pick_and_place_world(self.cfg)
         return pick_and_place_agent(self.cfg, plant.outcomes), plant
-
-    def callbacks(self):
-        return [PlanRecorder()]
 
     # ------------------------------------------------------------------ metrics
     def hand_ball_distance(self, info: dict) -> torch.Tensor:
@@ -116,9 +95,9 @@ class PickAndPlaceTask(Task):
             Panel("|hand − ball|", [Curve("", distance[:, b], options=lines) for b in range(distance.shape[1])], [cfg.grasp.radius], log=True),
             Panel("|ball − goal|", [Curve("", to_goal[:, b], options=lines) for b in range(to_goal.shape[1])], [cfg.scene.place_radius], log=True),
         ]  # fmt: skip
-        if "plan/reach" in data:  # the causes of the first scene: the discrete phases
-            causes = [Curve(f"v {name}", data["plan/reach"][:, 0, m]) for m, name in enumerate(INTENTIONS)]
-            causes += [Curve(f"v {name}", data["plan/grip"][:, 0, m], "--") for m, name in enumerate(GRIPS)]
+        if "categorical/reach" in data:  # the causes of the first scene: the discrete phases
+            causes = [Curve(f"v {name}", data["categorical/reach"][:, 0, m]) for m, name in enumerate(INTENTIONS)]
+            causes += [Curve(f"v {name}", data["categorical/grip"][:, 0, m], "--") for m, name in enumerate(GRIPS)]
             causes.append(Curve("ball held", info["held_ball"][:, 0, 0], ":", options={"color": "k"}))
             panels.append(Panel(f"phases (seed {cfg.seed})", causes))
         files = [panel_figure(out_dir, f"{self.name}.png", panels, figsize=(7, 8))]

@@ -9,12 +9,11 @@ stick's virtual level and the hybrid level in :mod:`.model`, the plant in :mod:`
 from .config import ARM, PlanSettings, SceneSettings, ToolSettings, ToolUseConfig
 from .discrete import discrete_agent
 from .model import hybrid_levels, reach_intentions, tool_use_agent
-from .task import PlanRecorder, ToolUseTask
+from .task import ToolUseTask
 from .world import ToolUseWorld, directions, tool_use_world
 
 __all__ = [
     "ARM",
-    "PlanRecorder",
     "PlanSettings",
     "SceneSettings",
     "ToolSettings",

@@ -1,4 +1,4 @@
-"""``tool_use``: build the agent and its plant, record the plan, measure the grasp, the reach and the length belief."""
+"""``tool_use``: build the agent and its plant, measure the grasp, the reach and the length belief."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import torch
 from pcaif import Task
 from pcaif.hierarchy.tools import LENGTH
 from pcaif.plotting import Curve, Panel, save_figure
-from pcaif.rollout import Callback, section
+from pcaif.rollout import section
 
 from .config import ToolUseConfig
 from .discrete import INTENTIONS
@@ -22,23 +22,6 @@ log = logging.getLogger(__name__)
 GOAL_TIP_BALL = 15.0  #: the issue's goal: the tip's mean distance from the ball over the last steps below this
 GOAL_LENGTH_REL = 0.05  #: and the length belief within this fraction of the stick's length
 PATHWAY_COLOURS = {SELF: "tab:cyan", TOOL: "tab:olive", BALL: "salmon"}  #: the believed pathways (light green, light red)
-
-
-class PlanRecorder(Callback):
-    """Keeps, every step, the ``reach`` level's cause ``v`` (``plan/reach`` ``(T, B, 3)``)."""
-
-    def __init__(self):
-        self._rows: list[torch.Tensor] = []
-        self.data: dict[str, torch.Tensor] = {}
-
-    def on_start(self, agent, plant, obs):
-        self._rows.clear()
-
-    def on_step(self, t, out, obs, info, agent):
-        self._rows.append(agent.levels.probs_of("reach").detach().cpu().clone())
-
-    def on_end(self):
-        self.data = {"plan/reach": torch.stack(self._rows)} if self._rows else {}
 
 
 def first_step(flags: torch.Tensor) -> torch.Tensor:
@@ -64,9 +47,6 @@ class ToolUseTask(Task):
     def build(self):
         plant = tool_use_world(self.cfg)
         return tool_use_agent(self.cfg, plant.outcomes), plant
-
-    def callbacks(self):
-        return [PlanRecorder()]
 
     # ------------------------------------------------------------------ metrics
     def step_metrics(self, t, out, obs, info):
@@ -127,8 +107,8 @@ class ToolUseTask(Task):
             Panel("|tip − ball|", [Curve("", distance[:, b], options=lines) for b in range(distance.shape[1])], [cfg.scene.reach_radius], log=True),
             Panel("believed length", [Curve("", self.believed_length(data)[:, b], options=lines) for b in range(distance.shape[1])], [cfg.tool.length]),
         ]  # fmt: skip
-        if "plan/reach" in data:  # the cause of the first scene: the discrete phases
-            causes = [Curve(f"v {name}", data["plan/reach"][:, 0, m]) for m, name in enumerate(INTENTIONS)]
+        if "categorical/reach" in data:  # the cause of the first scene: the discrete phases
+            causes = [Curve(f"v {name}", data["categorical/reach"][:, 0, m]) for m, name in enumerate(INTENTIONS)]
             causes.append(Curve("stick held", info[f"held_{STICK}"][:, 0, 0], ":", options={"color": "k"}))
             panels.append(Panel(f"phases (seed {cfg.seed})", causes))
         fig = plt.figure(figsize=(10, 4 + 2 * len(panels)))

@@ -83,7 +83,7 @@ class HybridAgent(Agent):
     ):
         super().__init__(units, dt=dt, **agent_kwargs)
         self._check_hybrids(hybrids, causes)
-        self._check_levels(levels, interface)
+        self._check_levels(levels, interface, causes)
         self.levels, self.interface = levels, interface
         self._pending_levels: torch.Tensor | None = None
         self.hybrids = nn.ModuleDict({h.unit_name: h for h in hybrids})
@@ -113,7 +113,9 @@ class HybridAgent(Agent):
             if c.batch_size != self.batch_size:
                 raise ValueError(f"hybrid agent: cause '{c.name}' has batch size {c.batch_size}, the units {self.batch_size}")
 
-    def _check_levels(self, levels: HybridLevels | None, interface: HybridInterface | None) -> None:
+    def _check_levels(
+        self, levels: HybridLevels | None, interface: HybridInterface | None, causes: Sequence[CategoricalCause]
+    ) -> None:
         if levels is None:
             if interface is not None:
                 raise ValueError("hybrid agent: an interface needs the levels it links (levels=...)")
@@ -123,6 +125,25 @@ class HybridAgent(Agent):
             raise ValueError(f"hybrid agent: the levels have batch size {levels.batch_size}, the units {self.batch_size}")
         if interface is not None and interface.level_names != levels.names:
             raise ValueError(f"hybrid agent: the interface was built for levels {interface.level_names}, not {levels.names}")
+        shared = sorted(set(levels.names) & {c.name for c in causes})
+        if shared:
+            raise ValueError(f"hybrid agent: {shared} name both a cause and a level; give each categorical belief its own name")
+
+    def categorical(self) -> dict[str, torch.Tensor]:
+        """Every categorical belief of the agent, for the :class:`~pcaif.Recorder` and the TensorBoard sink.
+
+        ``{name: (B, K)}``: each cause's and each level's ``v`` under its own name (the probabilities the next
+        step's priors are weighted with), and with an interface its discrete posterior ``q(s_τ)`` per factor
+        (``<discrete>/state/<factor>``) and the probability of each next control per factor
+        (``<discrete>/control/<factor>``, ``Σ_π q(π) [π_{0,f} = u]``), as of the last discrete step. The tensors
+        are the agent's own (detached): a later step replaces them rather than changing them in place.
+        """
+        out = {name: cause.probs.detach() for name, cause in self.causes.items()}
+        if self.levels is not None:
+            out.update({name: self.levels.probs_of(name).detach() for name in self.levels.names})
+        if self.interface is not None:
+            out.update(self.interface.posteriors())
+        return out
 
     def members(self, cause: str) -> list[HybridUnit]:
         """The hybrid units that share ``cause``."""

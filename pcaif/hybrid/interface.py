@@ -66,7 +66,7 @@ from collections.abc import Callable, Mapping
 import torch
 from torch import nn
 
-from ..discrete import NEW_TRIAL, DiscreteAgent, predicted_outcomes
+from ..discrete import NEW_TRIAL, DiscreteAgent, action_marginals, predicted_outcomes
 from .levels import HybridLevels
 
 __all__ = ["HybridInterface"]
@@ -198,6 +198,16 @@ class HybridInterface(nn.Module):
             for name, modality in self.links.items():
                 obs[modality] = levels.evidence_of(name).to(self.agent.model.dtype)
         return obs
+
+    def posteriors(self) -> dict[str, torch.Tensor]:
+        """The discrete agent's beliefs of its last step, ``{name: (B, K)}``: ``q(s_τ)`` of every factor
+        (``<agent>/state/<factor>``) and ``p(u_f) = Σ_π q(π) [π_{0,f} = u]`` of every control factor
+        (``<agent>/control/<factor>``), ``<agent>`` the discrete agent's ``name``."""
+        agent = self.agent
+        out = {f"{agent.name}/state/{f}": q for f, q in zip(agent.factors, agent.qs, strict=True)}
+        controls = action_marginals(agent.q_pi, agent.policies)
+        out.update({f"{agent.name}/control/{f}": p for f, p in zip(agent.factors, controls, strict=True)})
+        return out
 
     def cause_log_priors(self) -> torch.Tensor:
         """``ln A⁽ⁱ⁾ s`` ``(B, Lv, M)`` for the agent's next prior ``s`` (``−inf`` on padding and unlinked levels)."""

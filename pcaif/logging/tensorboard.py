@@ -7,7 +7,7 @@ from pathlib import Path
 
 import torch
 
-from ..rollout import Callback
+from ..rollout import Callback, categorical
 
 __all__ = ["TensorBoardLogger"]
 
@@ -16,7 +16,9 @@ class TensorBoardLogger(Callback):
     """Writes batch means every ``every`` steps under ``log_dir``.
 
     Tags: ``free_energy/total``, ``energy/<unit>/<term>``, ``cause/<unit>/<index>`` (0th order of the
-    hidden causes), ``action/norm``, and ``metric/<name>`` from ``step_metrics``.
+    hidden causes), ``categorical/<name>/<index>`` (each entry of what :func:`~pcaif.rollout.categorical` gives:
+    a hybrid level's ``v``, a discrete model's posteriors), ``action/norm``, and ``metric/<name>`` from
+    ``step_metrics``.
     """
 
     def __init__(self, log_dir: str | Path, every: int = 1, step_metrics: Callable | None = None):
@@ -37,6 +39,9 @@ class TensorBoardLogger(Callback):
             if unit.mu_v is not None:
                 for i, value in enumerate(unit.mu_v[:, 0].flatten(1).mean(0).tolist()):
                     scalar(f"cause/{name}/{i}", value, t)
+        for name, probs in categorical(agent).items():
+            for i, value in enumerate(probs.flatten(1).mean(0).tolist()):
+                scalar(f"categorical/{name}/{i}", value, t)
         if out.action is not None:
             scalar("action/norm", out.action.norm(dim=-1).mean().item(), t)
         if self.step_metrics is not None:
