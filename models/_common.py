@@ -1,4 +1,4 @@
-"""Config shared by the arm tasks: the run settings and the proprioceptive pathway."""
+"""Config shared by the arm tasks: the run settings, the proprioceptive pathway, and the walls objects bounce off."""
 
 from __future__ import annotations
 
@@ -22,3 +22,12 @@ class ArmTask(Task):
     @property
     def extent(self) -> float:
         return 1.05 * sum(self.cfg.lengths)
+
+
+def walls(workspace: list[float], size: float) -> list[float] | None:
+    """The box that the centre of an object of radius ``size`` bounces in: the ``workspace``
+    ``[xmin, ymin, xmax, ymax]`` less ``size`` (its edge meets the wall), or ``None`` for an empty workspace."""
+    if not workspace:
+        return None
+    xmin, ymin, xmax, ymax = workspace
+    return [xmin + size, ymin + size, xmax - size, ymax - size]

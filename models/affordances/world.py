@@ -5,23 +5,15 @@ from __future__ import annotations
 from pcaif import ArmWorld, ObjectSpec
 from pcaif.bodies import plant_noise
 
+from .._common import walls
 from .config import AffordancesConfig
 from .model import OBJECTS
-
-
-def walls(cfg: AffordancesConfig, size: float) -> list[float] | None:
-    """The box that the centre of an object of radius ``size`` bounces in: the workspace less ``size`` (its edge
-    meets the wall), or ``None`` without a workspace."""
-    if not cfg.workspace:
-        return None
-    xmin, ymin, xmax, ymax = cfg.workspace
-    return [xmin + size, ymin + size, xmax - size, ymax - size]
 
 
 def scene_plant(cfg: AffordancesConfig) -> ArmWorld:
     """The arm with the ball and the square moving in straight lines, bouncing off the workspace's walls."""
     size = cfg.touch_radius / 2
-    box = walls(cfg, size)
+    box = walls(cfg.workspace, size)
     objects = [
         ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, box, size=size),
         ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, box, size=size),

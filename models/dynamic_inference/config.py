@@ -16,6 +16,11 @@ class DynamicInferenceConfig(ArmTaskConfig):
     """Attributes:
     length: the arm's one link; arm_init_deg: its initial angle (the agent's belief starts there too).
     ball_start, ball_velocity, square_start, square_velocity: straight-line motion (units a step).
+    workspace: ``[xmin, ymin, xmax, ymax]`` walls around the base that both objects bounce off (default: twice the
+        arm's length on each side, the drawn scene; ``[]`` for none). Without walls the objects leave for good, the
+        vision error of an object at distance ``r`` stiffens its angle's update in proportion to ``r / length``,
+        and past the explicit step's bound (``r ≈ 2 length / (dt Π_visual)``, about 660 at the defaults) its angle
+        belief winds without end (10⁴ rad after 10⁴ steps).
     start_jitter: std of a Gaussian perturbation of both objects' starts (drawn from the plant's generator).
     switch_steps: plant steps at which the followed object changes (ball first).
     drive_gain: ``k_drive`` of the plant's steering (per time unit).
@@ -33,6 +38,7 @@ class DynamicInferenceConfig(ArmTaskConfig):
     ball_velocity: list[float] = dataclasses.field(default_factory=lambda: [-0.5, 0.0])
     square_start: list[float] = dataclasses.field(default_factory=lambda: [30.0, 100.0])
     square_velocity: list[float] = dataclasses.field(default_factory=lambda: [0.5, 0.0])
+    workspace: list[float] = dataclasses.field(default_factory=lambda: [-400.0, -400.0, 400.0, 400.0])
     start_jitter: float = 0.0
     switch_steps: list[int] = dataclasses.field(default_factory=lambda: [200, 400])
     drive_gain: float = 0.5
@@ -48,5 +54,7 @@ class DynamicInferenceConfig(ArmTaskConfig):
         self.require_positive("length", "drive_gain", "intention_gain", "window", "pi_visual", "pi_dynamics")
         if len(self.prior) != len(OBJECTS):
             raise ConfigError(f"prior needs {len(OBJECTS)} entries (ball, square), got {self.prior}")
+        if self.workspace:
+            self.require_length(4, "workspace")
         if any(s < 0 for s in self.switch_steps):
             raise ConfigError(f"switch_steps must be >= 0, got {self.switch_steps}")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from pcaif import Sensor, SensorMap, Task
+from pcaif import SensorMap, Task
+from pcaif.bodies.arm import ReachSensor
 from pcaif.hybrid import CategoricalCause, HybridAgent
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
@@ -29,7 +30,9 @@ class DynamicInferenceTask(Task):
         cause = CategoricalCause(
             "target", len(OBJECTS), window=cfg.window, prior=torch.tensor(cfg.prior), batch_size=cfg.batch_size
         )
-        sensors = [proprio_sensor, Sensor(["hand", *OBJECTS], "arm", "vision", scale=1 / cfg.length, stack=True)]
+        # an object beyond the arm's reach is seen at the edge of it, in its direction: what the 1-DoF arm can follow
+        vision = ReachSensor(["hand", *OBJECTS], "arm", "vision", scale=1 / cfg.length, stack=True, reach=1.0)
+        sensors = [proprio_sensor, vision]
         agent = HybridAgent([arm], hybrids=[hybrid], causes=[cause], dt=cfg.dt, sensors=SensorMap(sensors))
         return agent, driven_arm(cfg)
 

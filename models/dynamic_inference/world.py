@@ -8,6 +8,7 @@ from pcaif import ArmWorld, ObjectSpec
 from pcaif.bodies import plant_noise
 from pcaif.plants import Observation, PlantWrapper
 
+from .._common import walls
 from .config import OBJECTS, DynamicInferenceConfig
 
 
@@ -50,10 +51,13 @@ class DrivenArm(PlantWrapper):
 
 
 def driven_arm(cfg: DynamicInferenceConfig) -> DrivenArm:
-    """The arm with the ball and the square moving in straight lines, wrapped in :class:`DrivenArm`."""
+    """The arm with the ball and the square moving in straight lines, bouncing off the workspace's walls, wrapped in
+    :class:`DrivenArm`."""
+    size = 10.0
+    box = walls(cfg.workspace, size)
     objects = [
-        ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, size=10.0),
-        ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, size=10.0),
+        ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, box, size=size),
+        ObjectSpec("square", "square", "linear", cfg.square_start, cfg.square_velocity, cfg.start_jitter, box, size=size),
     ]
     noise = plant_noise(cfg.proprio, cfg.noise_visual, ("hand", *OBJECTS))
     world = ArmWorld(
