@@ -305,10 +305,15 @@ def test_a_moved_ball_changes_the_plan():
     discrete = agent.interface.agent
     first_action = torch.nn.functional.one_hot(discrete.policies.actions[:, 0, 0], 3).to(F64)  # (P, 3)
     history = {}  # step → (q(ball = right), P(first action), predicted hand state, true hand), after each discrete step
+    plan, replans = discrete.policies.actions[discrete.q_pi.argmax(-1), 1], torch.zeros(2, dtype=torch.long)
+    at_move = replans
     for t in range(1, STEPS + 1):
         agent.step(inputs=scene.inputs())
         scene.advance(agent.units["hand"].mu_x[:, 0])
-        if t % PERIOD == 0:
+        if t % PERIOD == 0:  # a replan: the controls chosen now are not those the last best policy planned for now
+            replans += (discrete.action != plan).any(-1).long()
+            plan = discrete.policies.actions[discrete.q_pi.argmax(-1), 1]
+            at_move = replans.clone() if t == MOVE else at_move
             history[t] = (
                 discrete.qs[1][:, 1].clone(),
                 discrete.q_pi @ first_action,
@@ -324,6 +329,7 @@ def test_a_moved_ball_changes_the_plan():
     assert (q_right > 0.99).all() and (go[:, 1] < 0.01).all() and (hand_next[:, 2] > 0.95).all()
     assert ((hand - torch.tensor(RIGHT, dtype=F64)).norm(dim=-1) < 0.3).all()  # and the hand followed it
     assert int(discrete.t) == STEPS // PERIOD + 1  # the start and one discrete step a period
+    assert torch.equal(agent.interface.replans, replans) and (replans > at_move).all()  # the move changed the plan
 
 
 def test_a_linked_levels_evidence_spans_the_period_across_its_windows():

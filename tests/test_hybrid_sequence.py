@@ -12,40 +12,84 @@ import io
 import pytest
 import torch
 
-from models.sequence import N, SequenceTask, discrete_model, sequence_planner, sequence_world
-from pcaif.hybrid import CategoricalCause, WindowPlanner
+from models.sequence import N, SequenceTask, discrete_model, hybrid_arm, sequence_planner, sequence_world
+from models.sequence.model import sequence_likelihoods, sequence_preferences, sequence_transitions
+from pcaif.discrete import DiscreteModel
+from pcaif.hybrid import HybridInterface, HybridLevels
 from pcaif.rollout import Recorder, rollout
 from pcaif.runner import resolve_config
-from tests.common import run_task
+from tests.common import EXACT, assert_close, run_task
 
 
 def run(**overrides):
     return run_task("sequence", **overrides)
 
 
-def planner_for(order: list[int], contact: list[int]) -> tuple[WindowPlanner, CategoricalCause]:
+def planner_for(order: list[int], contact: list[int]) -> tuple[HybridInterface, HybridLevels]:
     cfg = resolve_config("sequence", {"order": order})
-    planner = sequence_planner(discrete_model(cfg), cfg.horizon, cfg.gamma, lambda: torch.tensor([contact[0]]), 1)
-    return planner, CategoricalCause("goal", N, window=1)
+    _, levels = hybrid_arm(cfg)
+    planner = sequence_planner(discrete_model(cfg), cfg.horizon, cfg.gamma, lambda: torch.tensor([contact[0]]), levels, 1)
+    return planner, levels
 
 
 @pytest.mark.parametrize("order", [[1, 2, 3], [3, 1, 2], [2, 3, 1]])
 def test_the_discrete_level_follows_the_order_in_its_preferences(order):
-    """A scripted world: a goal is reached (and then touched) two windows after it is chosen. The goals
-    chosen must be the targets in the order of C, then the last one is held."""
+    """A scripted world: a goal is reached (and then touched) two discrete steps after it is chosen. The goals the
+    discrete level sets as the ``goal`` level's most probable prior must be the targets in the order of C, then the
+    last one is held."""
     contact = [0]
-    planner, cause = planner_for(order, contact)
+    planner, levels = planner_for(order, contact)
     goals, goal, since = [], 0, 0
+    planner.start(levels)
     for _ in range(12):
-        planner(cause, torch.zeros(1, N))
-        chosen = int(cause.log_prior.argmax())
+        chosen = int(levels.log_prior[0, 0].argmax())
         goals.append(chosen)
         since = since + 1 if chosen == goal else 1
         goal = chosen
         contact[0] = goal if since >= 2 else 0
+        planner.step(levels)  # no continuous evidence: l = 0
     distinct = [g for i, g in enumerate(goals) if i == 0 or g != goals[i - 1]]
     assert distinct == order
     assert goals[-1] == order[-1]
+
+
+def stochastic_planner(batch: int = 2):
+    """The sequence's discrete level with a stochastic ``A_int`` (0.6 on the goal, the rest spread evenly), float64."""
+    cfg = resolve_config("sequence", {"batch_size": batch})
+    A = sequence_likelihoods(cfg.touch_noise)
+    A[1] = 0.6 * A[1] + 0.4 / N
+    C = sequence_preferences(cfg.order, cfg.step_preference, cfg.wrong_preference, cfg.stay_preference)
+    start = torch.full((N**3,), 0.2 / (N**3 - 1))
+    start[0] = 0.8  # a soft D: the first posterior is not certain either
+    model = DiscreteModel(A, [sequence_transitions(cfg.rho)], C, [start], dtype=torch.float64)
+    contact = torch.tensor([1, 0])
+    _, levels = hybrid_arm(cfg)
+    return sequence_planner(model, cfg.horizon, cfg.gamma, lambda: contact, levels, cfg.window), levels, A, contact
+
+
+def test_a_stochastic_intention_likelihood_counts_the_evidence_once(float64_default):
+    """Exact Bayes over ``(s, v)`` with a stochastic ``A_int``: ``p(s, v | l, c) ∝ s_τ(s) A_int[v, s] e^{l_v} A_c[c, s]``.
+    The discrete posterior after a period is its ``s``-marginal, the goal level's ``v`` within the period its
+    ``v``-marginal under the prior alone, ``∝ (A_int s_τ)_v e^{l_v}``; the next period starts at ``v = A_int s_{τ+1}``
+    with ``l = 0``. Counting ``l`` a second time there (``σ(ln A_int s_{τ+1} + l)``, what a listener that sets the
+    prior of the window that just ended computed) misses by more than 0.02."""
+    planner, levels, A, contact = stochastic_planner()
+    planner.start(levels)
+    prior = planner.agent.prior[0].clone()  # s_τ (B, 64): the period's prior
+    evidence = torch.tensor([[0.5, 2.0, -1.0, 0.3], [1.5, -0.5, 0.0, 2.5]])  # l (B, M) at the period's end
+    levels.accumulated = evidence.unsqueeze(1).clone()
+    levels.compare(torch.tensor([True]))  # the level's window ends with the period
+    A_int, A_c = A[1], A[0]  # (V, S), (C, S)
+    joint = prior.unsqueeze(-1) * A_int.T * evidence.exp().unsqueeze(1)  # (B, S, V)
+    assert_close(levels.probs_of("goal"), joint.sum(1) / joint.sum((1, 2)).unsqueeze(-1), EXACT)
+    planner.step(levels)
+    posterior = joint.sum(2) * A_c[contact, :]  # (B, S): the contact seen at the step
+    assert_close(planner.agent.qs[0], posterior / posterior.sum(-1, keepdim=True), EXACT)
+    following = planner.agent.prior[0] @ A_int.T  # A_int s_{τ+1}
+    assert_close(levels.probs_of("goal"), following, EXACT)
+    assert (levels.accumulated == 0).all()
+    twice = torch.softmax(following.log() + evidence, -1)
+    assert (twice - following).abs().max() > 0.02
 
 
 def test_the_order_lives_in_c_alone():
@@ -130,7 +174,7 @@ def test_checkpoint_resume_across_window_boundaries_is_exact():
     for key, value in whole.data.items():
         assert torch.equal(torch.cat([first.data[key], rest.data[key]]), value), key
     expected = planner_state(uninterrupted)
-    assert int(expected["t"]) == 6  # windows ended at steps 10, 20, …, 60
+    assert int(expected["t"]) == 7  # a discrete step before step 1, then at the ends of steps 10, 20, …, 60
     for key, value in planner_state(resumed_job).items():
         assert torch.equal(value, expected[key]), key
 
@@ -143,12 +187,12 @@ def test_the_planner_moves_and_resets_with_the_agent():
     planner = job.planner
     assert planner.agent.model.A_0.dtype == torch.float64 and planner.agent.model._A_flat.dtype == torch.float64
     rollout(agent, plant, 12, seed=0, progress=False)
-    assert planner.agent.t == 1 and planner.agent.states.dtype == torch.float64
+    assert planner.agent.t == 2 and planner.agent.states.dtype == torch.float64  # before step 1, after step 10
     agent.reset()
     start = torch.zeros(N**3, dtype=torch.float64)
     start[0] = 1.0  # D: nothing reached, goal "stay"
     assert planner.agent.t == 0 and torch.equal(planner.agent.states[0], start)
-    assert planner.replans.tolist() == [0] and planner.planned.tolist() == [-1]
+    assert planner.replans.tolist() == [0] and planner.planned.tolist() == [[-1]]
 
 
 def test_touches_the_targets_in_order_while_one_is_moved():

@@ -1,4 +1,4 @@
-"""The discrete level of ``sequence``: states ``(p, a, g)``, ``A``, ``B``, ``C`` over them, and the window planner."""
+"""The discrete level of ``sequence``: states ``(p, a, g)``, ``A``, ``B``, ``C`` over them, its hybrid level and interface."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from pcaif.bodies import proprio_pathway
 from pcaif.bodies.arm import HandPositions
 from pcaif.core import copy_intentions
 from pcaif.discrete import DiscreteAgent, DiscreteModel, DiscreteSettings, Policies
-from pcaif.hybrid import HybridUnit, WindowPlanner, with_stay
+from pcaif.hybrid import HybridInterface, HybridLevel, HybridLevels, with_stay
 
 from .config import SequenceConfig
 
@@ -71,12 +71,16 @@ def sequence_preferences(order: list[int], step: float, wrong: float, stay: floa
     return [torch.zeros(N), intention, progress]
 
 
-def sequence_planner(model: DiscreteModel, horizon: int, gamma: float, contact, batch_size: int) -> WindowPlanner:
-    """The discrete level: plans over the goals with ``horizon``-step policies of precision ``gamma``, observing the
-    goal cause's evidence as the ``intention`` modality and ``contact()`` ``(B,)`` as the ``contact`` one."""
+def sequence_planner(
+    model: DiscreteModel, horizon: int, gamma: float, contact, levels: HybridLevels, period: int
+) -> HybridInterface:
+    """The discrete level over the ``goal`` level: plans over the goals with ``horizon``-step policies of precision
+    ``gamma`` every ``period`` steps, observing the level's evidence as the ``intention`` modality (once, through
+    ``A_int``) and ``contact()`` ``(B,)`` as the ``contact`` one; the prior of each step is the policy average."""
     policies = Policies.enumerate([N], horizon)
-    agent = DiscreteAgent(model, policies, list(MODALITIES), settings=DiscreteSettings(gamma=gamma), batch_size=batch_size)
-    return WindowPlanner(agent, "intention", lambda: {"contact": contact()})
+    settings = DiscreteSettings(gamma=gamma, next_prior="policies")
+    agent = DiscreteAgent(model, policies, list(MODALITIES), settings=settings, batch_size=levels.batch_size)
+    return HybridInterface(agent, levels, {"goal": "intention"}, period=period, observe=lambda: {"contact": contact()})
 
 
 def discrete_model(cfg: SequenceConfig) -> DiscreteModel:
@@ -88,10 +92,16 @@ def discrete_model(cfg: SequenceConfig) -> DiscreteModel:
     return DiscreteModel(A, B, preferences, [start], device=cfg.device)
 
 
-def hybrid_arm(cfg: SequenceConfig) -> tuple[Unit, HybridUnit]:
-    """The arm unit over the self and the three targets, and its hybrid unit over *stay* and the copies."""
+def hybrid_arm(cfg: SequenceConfig) -> tuple[Unit, HybridLevels]:
+    """The arm unit over the self and the three targets, and its ``goal`` level over the whole unit: *stay* and the
+    copies (the discrete level sets its prior before the first step)."""
     joints = len(cfg.lengths)
     lengths = torch.tensor(cfg.lengths)
+    posterior = torch.full((N, joints), cfg.pi_dynamics)  # Laplace precision of x'
+    posterior[0] += cfg.proprio.pi_vel  # the self's velocity is observed
+    intentions = with_stay(copy_intentions(N, joints, list(range(1, N))), first=True)
+    goal = HybridLevel("goal", "arm", intentions, window=cfg.window, posterior_precision=posterior.reshape(-1))
+    levels = HybridLevels([goal], {"arm": (N, joints)}, batch_size=cfg.batch_size)
     proprio, _, _ = proprio_pathway(cfg.proprio, cfg.dt, "arm", joints)
     vision = Likelihood(HandPositions(lengths, float(lengths.sum())), Precision(cfg.pi_visual, name="arm/vision"))
     arm = Unit(
@@ -99,12 +109,9 @@ def hybrid_arm(cfg: SequenceConfig) -> tuple[Unit, HybridUnit]:
         (N, joints),
         orders=2,
         init_state=torch.deg2rad(torch.tensor(cfg.arm_init_deg)).expand(N, joints),
-        dynamics=with_stay(copy_intentions(N, joints, list(range(1, N))), first=True),
+        dynamics=levels.dynamics("arm"),
         dynamics_precision=Precision(cfg.pi_dynamics, name="arm/dynamics"),
         likelihoods={"proprio": proprio, "vision": vision},
-        cause_shape=(N,),
         batch_size=cfg.batch_size,
     )
-    posterior = torch.full((N, joints), cfg.pi_dynamics)  # Laplace precision of x'
-    posterior[0] += cfg.proprio.pi_vel  # the self's velocity is observed
-    return arm, HybridUnit(arm, "goal", posterior_precision=posterior)
+    return arm, levels

@@ -9,13 +9,13 @@ from pcaif import (
     SensorMap,
 )
 from pcaif.bodies import proprio_pathway
-from pcaif.hybrid import CategoricalCause, HybridAgent
+from pcaif.hybrid import HybridAgent
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
 from .._common import ArmTask
 from .config import SequenceConfig
-from .model import TARGETS, N, discrete_model, hybrid_arm, sequence_planner
+from .model import TARGETS, discrete_model, hybrid_arm, sequence_planner
 from .world import sequence_world
 
 
@@ -26,19 +26,15 @@ class SequenceTask(ArmTask):
 
     def build(self):
         cfg = self.cfg
-        arm, hybrid = hybrid_arm(cfg)
-        stay = torch.zeros(N)
-        stay[0] = 1.0
-        cause = CategoricalCause("goal", N, window=cfg.window, prior=stay, batch_size=cfg.batch_size)
+        arm, levels = hybrid_arm(cfg)
         plant = sequence_world(cfg)
-        self.planner = sequence_planner(discrete_model(cfg), cfg.horizon, cfg.gamma, plant.contact, cfg.batch_size)
+        self.planner = sequence_planner(discrete_model(cfg), cfg.horizon, cfg.gamma, plant.contact, levels, cfg.window)
         _, proprio_sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "arm", len(cfg.lengths))
         vision = Sensor(["hand", *TARGETS], "arm", "vision", scale=1 / sum(cfg.lengths), stack=True)
         agent = HybridAgent(
             [arm],
-            hybrids=[hybrid],
-            causes=[cause],
-            listeners=[self.planner],
+            levels=levels,
+            interface=self.planner,
             dt=cfg.dt,
             sensors=SensorMap([proprio_sensor, vision]),
             action_map=action_map,
@@ -81,7 +77,8 @@ class SequenceTask(ArmTask):
                 vlines=[(cfg.move_step, f"t{cfg.move_target} moved")],
             ),
             Panel(
-                "hidden causes", [Curve(f"v {name}", data["mu_v/arm"][:, 0, 0, m]) for m, name in enumerate(("stay", *TARGETS))]
+                "hidden causes",
+                [Curve(f"v {name}", data["categorical/goal"][:, 0, m]) for m, name in enumerate(("stay", *TARGETS))],
             ),
             Panel("contact", [Curve("contact (0 none)", info["contact"][:, 0, 0])]),
         ]
@@ -90,5 +87,5 @@ class SequenceTask(ArmTask):
     def scene(self, data, t):
         colours = ("tab:red", "tab:green", "tab:orange")
         objects = [(data[f"info/{k}"][t, 0], "ball", self.cfg.touch_radius / 2, c) for k, c in zip(TARGETS, colours, strict=True)]
-        goal = ("stay", *TARGETS)[int(data["mu_v/arm"][t, 0, 0].argmax())]
+        goal = ("stay", *TARGETS)[int(data["categorical/goal"][t, 0].argmax())]
         return joint_arm_scene(data, t, self.cfg.lengths, objects=objects, text=f"t={t} goal={goal}")

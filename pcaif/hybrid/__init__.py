@@ -8,7 +8,6 @@ r"""Hybrid units (Chapter 4.1, ``fig:hybrid``): categorical hidden causes over i
 * :class:`HybridAgent`: an :class:`~pcaif.Agent` that accumulates ``l = ∫ L dt`` and runs the comparison.
 * :func:`reduced_log_evidence`, :func:`model_comparison`, :func:`combine_evidence`: the pure functions.
 * :func:`with_stay`: add ``i_stay(x) = x``.
-* :class:`WindowPlanner`: a discrete agent that sets a cause's prior every window from its evidence.
 * :class:`HybridLevel`, :class:`HybridLevels`: categorical causes on parts of any units (the levels of an IE
   hierarchy, per entity), their reduced log-evidences in one batched call over a level axis.
 * :class:`HybridInterface`: one factorised discrete model over many hybrid levels, each through its own
@@ -18,14 +17,14 @@ r"""Hybrid units (Chapter 4.1, ``fig:hybrid``): categorical hidden causes over i
 from .agent import HybridAgent, WindowListener
 from .cause import CategoricalCause
 from .intentions import posture_intentions, stay_intention, with_stay
-from .interface import HybridInterface
+from .interface import NO_PLAN, HybridInterface
 from .levels import HybridLevel, HybridLevels, LevelDynamics, level_entries, velocity_weights
-from .planner import WindowPlanner
 from .reduction import combine_evidence, model_comparison, reduced_log_evidence, reduced_posterior
 from .settings import PlanSettings
 from .unit import HybridUnit
 
 __all__ = [
+    "NO_PLAN",
     "CategoricalCause",
     "HybridAgent",
     "HybridInterface",
@@ -35,7 +34,6 @@ __all__ = [
     "LevelDynamics",
     "PlanSettings",
     "WindowListener",
-    "WindowPlanner",
     "combine_evidence",
     "level_entries",
     "model_comparison",

@@ -69,7 +69,9 @@ from torch import nn
 from ..discrete import NEW_TRIAL, DiscreteAgent, action_marginals, predicted_outcomes
 from .levels import HybridLevels
 
-__all__ = ["HybridInterface"]
+__all__ = ["NO_PLAN", "HybridInterface"]
+
+NO_PLAN = -1  #: "no previous plan" in :attr:`HybridInterface.planned`
 
 #: ``observe() -> {modality: (B,) outcome indices}``: the discrete outcomes of the current step
 Observe = Callable[[], Mapping[str, torch.Tensor]]
@@ -80,8 +82,10 @@ class HybridInterface(nn.Module):
 
     Held by :class:`~pcaif.hybrid.HybridAgent` (``interface=``), which calls :meth:`start` before its first
     continuous step, :meth:`advance` after every step and :meth:`step` at the end of each period; its
-    state (the discrete agent, ``step_in_period``, ``started``, ``best_policy``) is in buffers, so it moves,
-    checkpoints and resets with the hybrid agent.
+    state (the discrete agent, ``step_in_period``, ``started``, ``best_policy``, ``planned``, ``replans``) is in
+    buffers, so it moves, checkpoints and resets with the hybrid agent. ``replans`` ``(B,)`` counts the discrete
+    steps whose chosen controls differ from what the previous step's best policy planned for them (the world did
+    not go as predicted); ``planned`` ``(B, F)`` holds that plan (:data:`NO_PLAN` before the first step).
 
     Args:
         agent: the discrete agent over the factorised model; it must use
@@ -121,6 +125,15 @@ class HybridInterface(nn.Module):
         self.register_buffer("step_in_period", torch.zeros((), dtype=torch.long, device=device))
         self.register_buffer("started", torch.zeros((), dtype=torch.bool, device=device))
         self.register_buffer("best_policy", torch.zeros(agent.batch_size, dtype=torch.long, device=device))
+        self._reset_plans(agent.batch_size, device)
+
+    def _reset_plans(self, batch_size: int, device: torch.device) -> None:
+        """``planned`` ``(B, F)``: the controls the best policy of the last step meant for the next one (:data:`NO_PLAN`
+        before the first); ``replans`` ``(B,)``: the steps whose chosen controls differed from them."""
+        self.register_buffer(
+            "planned", torch.full((batch_size, self.agent.model.num_factors), NO_PLAN, dtype=torch.long, device=device)
+        )
+        self.register_buffer("replans", torch.zeros(batch_size, dtype=torch.long, device=device))
 
     @staticmethod
     def _outcome_index(agent: DiscreteAgent, levels: HybridLevels, links: Mapping[str, str]) -> torch.Tensor:
@@ -143,6 +156,7 @@ class HybridInterface(nn.Module):
         self.step_in_period.zero_()
         self.started.zero_()
         self.best_policy = torch.zeros(self.agent.batch_size, dtype=torch.long, device=self.best_policy.device)
+        self._reset_plans(self.agent.batch_size, self.best_policy.device)
 
     def end_trial(self) -> None:
         """With the discrete agent's ``learn_D``: ``pD ← pD + η_D q(s_1 | o_{1:T})`` from the trial so far (its
@@ -171,8 +185,16 @@ class HybridInterface(nn.Module):
         obs = self.observations(levels if with_evidence else None)
         self.agent.step(obs)  # checks the evidence (naming the modality) before anything changes
         self.best_policy = self.agent.q_pi.argmax(-1)
+        self._count_replans()
         levels.set_log_priors(self.cause_log_priors(), self.linked)
         levels.restart(self.linked)
+
+    def _count_replans(self) -> None:
+        """A replan: the controls chosen now differ from those the previous best policy planned for now."""
+        chosen, policies = self.agent.action, self.agent.policies
+        changed = (self.planned[:, 0] != NO_PLAN) & (chosen != self.planned).any(-1)
+        self.replans = self.replans + changed.long()
+        self.planned = policies.actions[self.best_policy, 1] if policies.horizon > 1 else chosen.clone()
 
     def observations(self, levels: HybridLevels | None) -> dict[str, torch.Tensor]:
         """The discrete agent's observation: ``observe()`` and, with ``levels``, every linked level's ``l⁽ⁱ⁾`` ``(B, M_i)``.
