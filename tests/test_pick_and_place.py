@@ -118,10 +118,10 @@ def test_a_seeded_scene_is_picked_and_placed():
 @pytest.mark.slow
 def test_ten_seeds_pick_and_place():
     """``--set seeds=10``: every scene picked and placed, no drop (the issue's goal; reference 7/10 picked, none
-    placed). In 7 of them the pick comes within 40 steps of the ball's first pass within reach (``first_in_reach``);
-    the other three balls start within reach, moving, and the hand catches them on a later pass."""
+    placed). In 8 of them the pick comes within 40 steps of the ball's first pass within reach (``first_in_reach``);
+    the other two balls start within reach, moving, and the hand catches them on a later pass."""
     job, data = run_task("pick_and_place", seeds=10)
     m = job.metrics(data)
     assert m["successes"] == "10/10" and m["drops"] == [0] * 10, m
     late = [p - r for p, r in zip(m["steps_to_pick"], m["first_in_reach"], strict=True)]
-    assert sum(d <= 40 for d in late) >= 7, m
+    assert sum(d <= 40 for d in late) >= 8, m

@@ -37,6 +37,11 @@ from pcaif.kinematics import planar_forward_kinematics
 from .config import ARM, FINGERS, PickAndPlaceConfig
 from .discrete import discrete_agent
 
+#: a ball out of reach is seen at this fraction of the reach, in its direction (``ReachSensor``): the hand that reaches
+#: toward it keeps the arm bent (about 20° a joint if bent evenly) instead of stretched, where the hand's Jacobian has
+#: no radial row and an intention toward a ball coming back in cannot fold the arm (seed 9 stayed stretched for 90 steps
+#: while the ball passed into the reach; at 0.95 it is picked on that pass; 0.9 loses a ball that grazes the reach)
+SEEN_REACH = 0.95
 SELF, BALL = 0, 1  #: the entities
 ENTITIES = 2
 GRIP = slice(len(ARM), len(ARM) + len(FINGERS))  #: the finger joints
@@ -168,11 +173,13 @@ def pick_and_place_agent(cfg: PickAndPlaceConfig, outcomes) -> HybridAgent:
     levels = hybrid_levels(cfg)
     units = body_units(cfg, levels)
     _, proprio_sensor, action_map = proprio_pathway(cfg.proprio, cfg.dt, "intrinsic", len(body))
-    reach = sum(link.length for link in body.links[: len(ARM)]) / scale  # 1 with the default length unit
+    reach = SEEN_REACH * sum(link.length for link in body.links[: len(ARM)]) / scale  # the arm's length is 1
     sensors = [
         proprio_sensor,
         Sensor("grasp", "extrinsic", "hand", scale=1 / scale),
-        ReachSensor("ball", "extrinsic", "ball", orders=2, dt=cfg.dt, scale=1 / scale, reach=reach),  # out of reach: at the edge
+        ReachSensor(
+            "ball", "extrinsic", "ball", orders=2, dt=cfg.dt, scale=1 / scale, reach=reach
+        ),  # out of reach: inside the edge
     ]
     interface = HybridInterface(
         discrete_agent(cfg.plan, cfg.scenes, cfg.device),
