@@ -7,7 +7,11 @@ Oracles:
   tangent, as the energy's gradient takes it), and against central finite differences;
 * the whole update of the tasks' agents (energy, terms, new beliefs, action) with every fast path against the
   same update with each fast path switched back to the general one (``torch.func.jvp`` for every directional
-  derivative), at the beliefs and observations of a few steps into the task.
+  derivative, each term's energy by :meth:`Precision.energy <pcaif.Precision.energy>` and their sum stacked), at the
+  beliefs and observations of a few steps into the task;
+* :class:`~pcaif.core.energy.SummedEnergy` (all terms weighted and summed in one product) against the closed form
+  ``½ Σ Π ε² − ½ count Σ log Π`` of each term, values and gradients (errors and a learnable precision), also after a
+  precision is changed in place or replaced.
 
 Tolerance: ``FAST_PATH`` (float64, 1e-9): the same quantities computed by a different sequence of float64 operations.
 """
@@ -110,8 +114,21 @@ def _updates(agent, plant, monkeypatch):
     with monkeypatch.context() as patch:
         for module in users:
             patch.setattr(module, "jvp", _general_jvp)
+        patch.setattr(type(agent), "free_energy", _per_term_free_energy)
         general = agent.update(inputs, beliefs, action)
     return fast, general
+
+
+def _per_term_free_energy(agent, inputs, beliefs=None):
+    """The general path of :meth:`Agent.free_energy <pcaif.Agent.free_energy>`: every unit's terms by
+    :meth:`Unit.energy_terms <pcaif.Unit.energy_terms>` (one :meth:`Precision.energy <pcaif.Precision.energy>` a term), stacked and summed."""
+    beliefs = agent.beliefs() if beliefs is None else beliefs
+    terms = {
+        f"{name}/{term}": value
+        for name, unit in agent.units.items()
+        for term, value in unit.energy_terms(*beliefs[name], inputs.get(name, {}), beliefs).items()
+    }
+    return torch.stack(list(terms.values())).sum(0), terms
 
 
 def _modules_using_jvp():
@@ -206,3 +223,51 @@ def test_a_subclass_that_changes_forward_does_not_inherit_the_closed_form():
     assert_close(motion, 2.0 * closed[1], FAST_PATH)
     declared = jvp_module.jvp(Declared(spec).double(), (angles, x_e), (d_angles, d_x_e))
     assert_close(declared[1], closed[1], FAST_PATH)
+
+
+def _closed_form_energy(eps: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
+    """``½ Σ Π ε² − ½ Σ log Π`` with ``Π`` broadcast to one entry per error (``eq:pred_error``), per batch element."""
+    pi = value.expand(eps.shape[1:])
+    return 0.5 * (pi * eps.square()).flatten(1).sum(1) - 0.5 * torch.log(pi).sum()
+
+
+@pytest.mark.parametrize("learnable", [False, True])
+def test_summed_energy_equals_the_closed_form_of_each_term(learnable):
+    """Fixed precisions: the weights and constants kept between calls (and rebuilt when a precision changes); one
+    learnable precision: built afresh each call, with the precision's gradient."""
+    from pcaif.core.energy import SummedEnergy
+    from pcaif.core.precision import Precision
+
+    g = torch.Generator().manual_seed(6)
+    shapes = [((2, 5), ()), ((2, 3, 4), (2, 1, 1)), ((1, 3, 4, 2), (3, 4, 2)), ((2, 7), (7,))]  # (error, precision)
+    eps = [torch.randn(3, *e, generator=g).requires_grad_() for e, _ in shapes]
+    values = [torch.rand(p, generator=g) + 0.2 for _, p in shapes]
+    precisions = [Precision(v, learnable=learnable and k == 1) for k, v in enumerate(values)]
+    summed = SummedEnergy()
+
+    def check():
+        total, energies = summed(list(zip(eps, precisions, strict=True)))
+        expected = [_closed_form_energy(e, p.value) for e, p in zip(eps, precisions, strict=True)]
+        for t, term in enumerate(expected):
+            assert_close(energies[:, t], term, FAST_PATH)
+        assert_close(total, sum(expected), FAST_PATH)
+        wrt = [*eps, precisions[1].log_value] if learnable else eps
+        fused = torch.autograd.grad(total.sum(), wrt)
+        for a, b in zip(fused, torch.autograd.grad(sum(expected).sum(), wrt), strict=True):
+            assert_close(a, b, FAST_PATH)
+
+    check()
+    check()  # the kept weights and constants
+    with torch.no_grad():
+        precisions[2].log_value.add_(0.3)  # changed in place: the kept weights are stale
+    check()
+    precisions[3].log_value = precisions[3].log_value - 0.2  # a new tensor in its place
+    check()
+
+
+def test_summed_energy_checks_the_precision_shape():
+    from pcaif.core.energy import SummedEnergy
+    from pcaif.core.precision import Precision
+
+    with pytest.raises(ValueError, match="does not broadcast"):
+        SummedEnergy()([(torch.zeros(2, 3), Precision(torch.ones(4), name="p"))])

@@ -12,6 +12,7 @@ from torch import nn
 from .action import ActionMap
 from .buffers import ResizableBuffers
 from .compiled import CompiledUpdate
+from .energy import SummedEnergy
 from .errors import DivergenceError, check_tensor
 from .integrators import Integrator, get_integrator
 from .sensors import SensorMap
@@ -100,6 +101,7 @@ class Agent(ResizableBuffers):
         self.register_buffer("action", None)
         self.register_buffer("t", torch.zeros((), dtype=torch.long))
         self._compiled = None
+        self._summed_energy = SummedEnergy()
 
         self._reset_action()
 
@@ -171,21 +173,25 @@ class Agent(ResizableBuffers):
     # ------------------------------------------------------------------ energy
     def energy_terms(self, inputs: Inputs, beliefs: Beliefs | None = None) -> dict[str, torch.Tensor]:
         """``{"unit/term": (B,)}`` at ``beliefs`` (default: the current ones)."""
+        return self.free_energy(inputs, beliefs)[1]
+
+    def free_energy(self, inputs: Inputs, beliefs: Beliefs | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Total ``F (B,)`` and its terms. Differentiable in beliefs and in learnable parameters.
+
+        Every unit's :meth:`~pcaif.Unit.errors`, weighted and summed together (:class:`~pcaif.core.energy.SummedEnergy`).
+        """
         beliefs = self.beliefs() if beliefs is None else beliefs
         unknown = set(inputs) - set(self.units)
         if unknown:
             raise ValueError(f"agent: inputs for unknown units {sorted(unknown)} (units: {sorted(self.units)})")
-        terms = {}
+        names, errors = [], []
         for name, unit in self.units.items():
             mu_x, mu_v = beliefs[name]
-            for term, value in unit.energy_terms(mu_x, mu_v, inputs.get(name, {}), beliefs).items():
-                terms[f"{name}/{term}"] = value
-        return terms
-
-    def free_energy(self, inputs: Inputs, beliefs: Beliefs | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """Total ``F (B,)`` and its terms. Differentiable in beliefs and in learnable parameters."""
-        terms = self.energy_terms(inputs, beliefs)
-        return torch.stack(list(terms.values())).sum(0), terms
+            for term, error in unit.errors(mu_x, mu_v, inputs.get(name, {}), beliefs).items():
+                names.append(f"{name}/{term}")
+                errors.append(error)
+        free_energy, energies = self._summed_energy(errors)
+        return free_energy, dict(zip(names, energies.unbind(1), strict=True))
 
     def check_inputs(self, inputs: Inputs) -> None:
         """Batch sizes of every input; unknown units are reported by :meth:`energy_terms`, NaN/Inf by :meth:`step`."""

@@ -76,11 +76,14 @@ class Precision(nn.Module):
 
     def energy(self, eps: torch.Tensor) -> torch.Tensor:
         """``½ εᵀΠε − ½ log|Π|`` per batch element; ``eps`` is ``(B, *E)``."""
-        pi = self.value
-        if eps.shape[1:] not in self._checked:
-            self._check_shape(pi.shape, eps.shape[1:])
-            self._checked.add(eps.shape[1:])
-        return gaussian_energy(eps, pi, self.log_value)
+        self.check(eps.shape[1:])
+        return gaussian_energy(eps, self.value, self.log_value)
+
+    def check(self, error_shape: torch.Size) -> None:
+        """Raise ``ValueError`` if ``Π`` does not broadcast to errors of ``error_shape`` (batch excluded)."""
+        if error_shape not in self._checked:
+            self._check_shape(self.log_value.shape, error_shape)
+            self._checked.add(error_shape)
 
     def _check_shape(self, shape: torch.Size, error_shape: torch.Size) -> None:
         try:

@@ -339,29 +339,35 @@ class Unit(ResizableBuffers):
     def energy_terms(
         self, mu_x: torch.Tensor, mu_v: torch.Tensor | None, inputs: Mapping[str, torch.Tensor], beliefs: Beliefs
     ) -> dict[str, torch.Tensor]:
-        """Named energies ``(B,)`` of this unit at the given beliefs.
+        """Named energies ``(B,)`` of this unit at the given beliefs, ``½ εᵀΠε − ½ log|Π|`` of each of :meth:`errors`."""
+        return {name: precision.energy(eps) for name, (eps, precision) in self.errors(mu_x, mu_v, inputs, beliefs).items()}
+
+    def errors(
+        self, mu_x: torch.Tensor, mu_v: torch.Tensor | None, inputs: Mapping[str, torch.Tensor], beliefs: Beliefs
+    ) -> dict[str, tuple[torch.Tensor, Precision]]:
+        """Named prediction errors ``ε (B, *E)`` of this unit at the given beliefs, each with its precision.
 
         Args:
             mu_x: ``(B, K, *S)``; mu_v: ``(B, Kv, *C)`` or ``None``.
             inputs: ``{modality: o (B, Ko, *O)}`` and, for priors read from the inputs, ``eta_x``/``eta_v``.
             beliefs: every unit's beliefs, for linked priors.
         """
-        terms = {}
+        errors = {}
         if self.prior_x is not None:
             eta = self._prior_mean(self.prior_x, "eta_x", inputs, beliefs)
-            terms["prior_x"] = self.prior_x.precision.energy(self._prior_error(mu_x, eta, "eta_x"))
+            errors["prior_x"] = (self._prior_error(mu_x, eta, "eta_x"), self.prior_x.precision)
         if self.prior_v is not None:
             eta = self._prior_mean(self.prior_v, "eta_v", inputs, beliefs)
-            terms["prior_v"] = self.prior_v.precision.energy(self._prior_error(mu_v, eta, "eta_v"))
+            errors["prior_v"] = (self._prior_error(mu_v, eta, "eta_v"), self.prior_v.precision)
         for modality, lik in self.likelihoods.items():
-            terms[f"lik_{modality}"] = lik.precision.energy(self.observation_error(modality, mu_x, mu_v, inputs))
+            errors[f"lik_{modality}"] = (self.observation_error(modality, mu_x, mu_v, inputs), lik.precision)
         if self.dynamics is not None:
             n, w = self.dynamics_order, self.dynamics_window
             f = generalized_prediction(self.dynamics, mu_x, mu_v, self.orders - n, window=None if w == 1 else w)
-            terms["dynamics"] = self.dynamics_precision.energy(mu_x[:, n:] - f)  # (B, K-n, *S) errors
+            errors["dynamics"] = (mu_x[:, n:] - f, self.dynamics_precision)  # (B, K-n, *S) errors
         for name, con in self.constraints.items():
-            terms[f"con_{name}"] = con.precision.energy(con.error(beliefs))
-        return terms
+            errors[f"con_{name}"] = (con.error(beliefs), con.precision)
+        return errors
 
     def observation_error(self, modality: str, mu_x, mu_v, inputs) -> torch.Tensor:
         """``ε_o = o − g̃(μ̃)`` for every order of the observation, ``(B, Ko, *O)``."""

@@ -34,7 +34,7 @@ from ..core._jvp import jvp
 from ..core.precision import Precision
 from ..core.unit import Prior, Unit
 from ..kinematics.tree import BodySpec
-from .tools import rototranslate, rototranslate_jvp
+from .tools import rototranslate
 
 __all__ = ["PlanarIE", "EXTRINSIC_DIM", "IELink", "ie_units", "angle_features", "rototranslation_weights"]
 
@@ -135,11 +135,12 @@ class PlanarIE(nn.Module):
             ``(prediction, motion)``, both ``(B, E, L, 4)``.
         """
         (angles, x_e), (d_angles, d_x_e) = primals, tangents
-        base = self.base.to(x_e).expand(*x_e.shape[:-2], 1, EXTRINSIC_DIM)
-        both = torch.stack([torch.cat([base, x_e], dim=-2), torch.cat([torch.zeros_like(base), d_x_e], dim=-2)])
-        parents, d_parents = both.index_select(-2, self.parent_index).unbind(0)  # the base does not move
+        base = torch.stack([self.base, torch.zeros_like(self.base)]).to(x_e)  # the base frame does not move
+        base = base.view(2, *(1,) * (x_e.dim() - 1), EXTRINSIC_DIM).expand(2, *x_e.shape[:-2], 1, EXTRINSIC_DIM)
+        both = torch.cat([base, torch.stack([x_e, d_x_e])], dim=-2).index_select(-2, self.parent_index)  # (2, …, L, 4)
         if self.weights is None:
-            return rototranslate_jvp(angles, self.lengths.to(angles), parents, d_angles, None, d_parents)
+            return _rototranslate_both(angles, d_angles, self.lengths.to(angles), both)
+        parents, d_parents = both.unbind(0)
         weights = self.weights.to(angles)
         features = angle_features(angles)
         d_features = torch.stack([torch.zeros_like(angles), -features[..., 2], features[..., 1]], dim=-1) * d_angles[..., None]
@@ -159,6 +160,25 @@ class PlanarIE(nn.Module):
 def angle_features(angles: torch.Tensor) -> torch.Tensor:
     """``[1, cos θ, sin θ]``: ``(…, L)`` → ``(…, L, 3)``."""
     return torch.stack([torch.ones_like(angles), torch.cos(angles), torch.sin(angles)], dim=-1)
+
+
+def _rototranslate_both(angles: torch.Tensor, d_angles: torch.Tensor, lengths: torch.Tensor, both: torch.Tensor):
+    """:func:`~pcaif.hierarchy.tools.rototranslate_jvp` with constant lengths, the parents' frames and their motion
+    stacked as ``both (2, …, L, 4)``, so that one op a step serves both.
+
+    With ``J`` the turn by 90° (``J R(θ) = R(θ) J``), ``o = R(θ) o_parent`` and ``o' = R(θ) (o_parent' + θ' J o_parent)``:
+    ``R(θ)`` applied once to the stacked ``[o_parent, o_parent' + θ' J o_parent]``, then ``[p + l o, o]`` and
+    ``[p' + l o', o']`` in one op each.
+
+    Returns:
+        ``(T(θ, l)ᵀ x_parent, its derivative)``, both ``(…, L, 4)``.
+    """
+    positions, orientations = both[..., :2], both[..., 2:]
+    sign = orientations.new_tensor([-1.0, 1.0])  # J (x, y) = (−y, x) = flip(x, y) · (−1, 1)
+    o_parent, d_o_parent = orientations.unbind(0)
+    turned = torch.stack([o_parent, d_o_parent + d_angles[..., None] * (o_parent.flip(-1) * sign)])
+    rotated = torch.cos(angles)[..., None] * turned + torch.sin(angles)[..., None] * (turned.flip(-1) * sign)  # R(θ)
+    return torch.cat([positions + lengths[..., None] * rotated, rotated], dim=-1).unbind(0)
 
 
 def rototranslation_weights(lengths: torch.Tensor) -> torch.Tensor:
