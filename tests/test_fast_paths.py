@@ -271,3 +271,22 @@ def test_summed_energy_checks_the_precision_shape():
 
     with pytest.raises(ValueError, match="does not broadcast"):
         SummedEnergy()([(torch.zeros(2, 3), Precision(torch.ones(4), name="p"))])
+
+
+@pytest.mark.parametrize("bad", [None, float("nan"), float("inf"), float("-inf")])
+def test_finite_flags_equal_isfinite_of_every_tensor(bad):
+    """:func:`~pcaif.core.update.finite_flags` (one sum of ``0·x`` a list) against ``torch.isfinite(t).all()`` of every
+    tensor; huge finite entries (whose plain sum overflows) are finite, and tensors may differ in dtype."""
+    from pcaif.core.update import finite_flags
+
+    g = torch.Generator().manual_seed(7)
+    lists = (
+        [torch.randn(2, 3, generator=g), torch.full((4,), 1e308), torch.arange(3), torch.randn(5, generator=g).float()],
+        [torch.randn(2, 2, 3, generator=g), torch.full((2,), -1e308)],
+    )
+    for which in (0, 1):  # the bad entry in the given tensors, then in the new ones
+        given, new = ([t.clone() for t in tensors] for tensors in lists)
+        if bad is not None:
+            (given, new)[which][-1][1] = bad
+        expected = [all(bool(torch.isfinite(t).all()) for t in tensors) for tensors in (given, new)]
+        assert finite_flags(given, new).tolist() == expected

@@ -94,7 +94,7 @@ def generalized_prediction(
         else:
             _, tangent = jvp(fn, (x0, mu_v), (path(k), shift_by(mu_v, k)))
         out.append(tangent)
-    return torch.stack(out, dim=1)
+    return out[0].unsqueeze(1) if orders == 1 else torch.stack(out, dim=1)  # one order: a view, not a copy
 
 
 class Likelihood(nn.Module):

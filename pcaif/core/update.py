@@ -66,11 +66,13 @@ def finite_flags(given: Sequence[torch.Tensor], new: Sequence[torch.Tensor]) -> 
     The one finiteness check of a step: the compiled graph returns it as an output, the eager step
     computes it after the update; either way it is read once, and :meth:`~pcaif.Agent.step` raises from it.
     """
-    return torch.stack([_all_finite(given), _all_finite(new)])
+    return torch.stack([_zero_if_finite(given), _zero_if_finite(new)]) == 0
 
 
-def _all_finite(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
-    return torch.stack([torch.isfinite(t).all() for t in tensors]).all()
+def _zero_if_finite(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
+    """``Σ 0·x`` over every entry ``x`` of ``tensors``: 0 when all are finite, NaN otherwise (``0·x`` is 0 for a finite
+    ``x`` and NaN for ±Inf and NaN; a sum of zeros cannot overflow). Three tensor ops and views, not two a tensor."""
+    return (torch.cat([t.reshape(-1) for t in tensors]) * 0).sum()
 
 
 class UpdateFunction:
