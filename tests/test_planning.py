@@ -173,9 +173,38 @@ def test_written_out_adam_equals_torch_optim_adam():
     """The planner's Adam is ``torch.optim.Adam``'s update written out (it avoids the optimiser's import of
     ``torch._dynamo``): on the two scenes of the first test, the chosen paths of both agree to rounding."""
     target, obstacles = scenes()
-    planner = PosturePlanner(arm(), -1, [RADIUS], MARGIN, LOWER, UPPER, **PLAN)
+    planner = PosturePlanner(arm(), -1, [RADIUS], MARGIN, LOWER, UPPER, **PLAN, prune=False)
     plan = planner(START, target, obstacles)
     assert_close(plan.waypoints, adam_with_linear_decay(planner, START, target, obstacles, PLAN["iters"]), EXACT)
+
+
+def test_halving_the_restarts_keeps_the_path_the_full_descent_chooses():
+    """Each restart descends on its own (Adam is elementwise, each energy its own), so a restart that survives
+    the halving follows the same path as in the full descent: where the full descent's choice survives, both
+    plans agree to rounding. 12 restarts halve to 6, 3, 2 and 1 (rounded up) over the descent."""
+    target, obstacles = scenes()
+    settings = PLAN | {"restarts": 12}
+    full = PosturePlanner(arm(), -1, [RADIUS], MARGIN, LOWER, UPPER, **settings, prune=False)(START, target, obstacles)
+    planner = PosturePlanner(arm(), -1, [RADIUS], MARGIN, LOWER, UPPER, **settings)
+    assert [kept for _, kept in planner.rounds()] == [6, 3, 2, 1, 1]
+    steps = [step for rounds, _ in planner.rounds() for step in rounds]
+    assert steps == list(range(PLAN["iters"]))  # every step once, in order: the same learning-rate schedule
+    plan = planner(START, target, obstacles)
+    for field in ("waypoints", "clearance", "reach_error", "energy"):
+        assert_close(getattr(plan, field), getattr(full, field), EXACT)
+
+
+def test_keep_best_takes_the_lowest_energies_of_each_element():
+    """Against a sort written here: per batch element (column), the rows of its ``kept`` lowest energies, stored
+    restart-major (row ``r · B + b``), NaN ranked last."""
+    energy = torch.tensor([[3.0, 0.5], [1.0, float("nan")], [2.0, 0.1], [0.0, 0.7]])  # (R = 4, B = 2)
+    rows = PosturePlanner.keep_best(energy, 2).tolist()
+    expected = []
+    for rank in range(2):
+        for b in range(2):
+            column = [(float("inf") if math.isnan(e) else e, r) for r, e in enumerate(energy[:, b].tolist())]
+            expected.append(sorted(column)[rank][1] * 2 + b)
+    assert rows == expected == [3 * 2 + 0, 2 * 2 + 1, 1 * 2 + 0, 0 * 2 + 1]
 
 
 def test_segments_equal_the_repeated_transforms_on_a_tree_with_a_moved_base():

@@ -19,8 +19,10 @@ evenly spaced postures on a straight line in joint space), the clearance ``d`` o
 obstacle's edge at ``samples`` postures interpolated along each step (a contact, ``d < 0``, costs
 ``w_o``; a pass narrower than the margin ``m`` the smaller ``w_m``), and a penalty on steps longer than ``δ``, without which the descent can jump through an
 obstacle between two checked postures. Each Adam step is followed by a projection into the joint
-limits. The path is then checked four times as finely, and the best of each batch element is the one
-without contact, then with the smallest energy.
+limits. The path descent halves its restarts as it goes (successive halving: each batch element keeps the
+better half by energy after 1/10, 1/5, 1/3 and 1/2 of the steps), since the restart that ends best leads
+early; the kept ones descend exactly as they would have with every restart. The path is then checked four
+times as finely, and the best of each batch element is the one without contact, then with the smallest energy.
 
 :class:`PosturePath` is the dynamics of the intrinsic unit that follows it: its velocity prior moves
 the believed angles along the path at a given speed and pulls them back onto it.
@@ -42,6 +44,11 @@ from .ie import PlanarIE
 __all__ = ["PosturePlan", "PosturePlanner", "PosturePath"]
 
 ADAM_BETAS, ADAM_EPS = (0.9, 0.999), 1e-8  #: the planner's Adam moments (torch.optim.Adam's defaults)
+#: fractions of the path descent after which each batch element keeps the better half of its restarts. Measured on
+#: ``random_reach --set mode=avoid`` (20 scenes, 12 restarts, tuning seed 0): the restart that ends with the lowest
+#: energy ranked within the best 3 of 12 of its scene after 10 of 300 steps, and first after 150; on the two scenes
+#: of ``tests/test_planning.py`` (4 restarts, 100 steps) halving after 6 steps lost the best one, after 10 did not.
+PRUNE_AT = (1 / 10, 1 / 5, 1 / 3, 1 / 2)
 
 
 @dataclasses.dataclass
@@ -85,6 +92,8 @@ class PosturePlanner:
             A weak step penalty lets the contact term split a path that crosses an obstacle and stretch
             the step between the halves over it.
         seed: of the bends.
+        prune: halve the restarts during the path descent (:data:`PRUNE_AT`); ``False`` descends every
+            restart to the end (12 restarts cost about 4 times as much).
 
     Raises:
         ValueError: a radius ≤ 0, a negative margin, limits of the wrong shape or with lower ≥ upper, a bad
@@ -112,6 +121,7 @@ class PosturePlanner:
         margin_weight: float = 1e3,
         step_weight: float = 1e6,
         seed: int = 0,
+        prune: bool = True,
     ):
         links = len(ie.body)
         if not -links <= link < links:
@@ -154,7 +164,7 @@ class PosturePlanner:
             spread,
         )
         self.max_step, self.weights = max_step, (goal_weight, obstacle_weight, margin_weight, step_weight)
-        self.seed = seed
+        self.seed, self.prune = seed, prune
 
     def dense(self, path: torch.Tensor, samples: int) -> torch.Tensor:
         """``(N, K + 1, L)`` → ``(N, K · samples + 1, L)``: the postures checked for contact."""
@@ -230,15 +240,16 @@ class PosturePlanner:
         clear = energy.masked_fill(contact, float("inf"))
         return torch.where(contact.all(0), energy.argmin(0), clear.argmin(0))
 
-    def descend(self, params: torch.Tensor, energy, progress=None) -> None:
-        """``iters`` Adam steps on ``energy(params).sum()`` (each batch element's energy is its own), with a
-        learning rate that decays linearly to zero, each followed by a projection into the joint limits;
-        ``progress``, a tqdm bar, is advanced by one a step. Adam is written out (``torch.optim.Adam``'s update
-        with its default moments, the same numbers): the optimiser class imports ``torch._dynamo`` on first
-        use, 1.4 s of a first plan."""
+    def descend(self, params: torch.Tensor, energy, progress=None, steps: range | None = None, moments=None):
+        """Adam steps ``steps`` (default all ``iters``) on ``energy(params).sum()`` (each batch element's energy is
+        its own), with a learning rate that decays linearly to zero over ``iters``, each followed by a projection
+        into the joint limits; ``progress``, a tqdm bar, is advanced by one a step. ``moments`` (Adam's first
+        and second, from the steps before) continue a descent; the new ones are returned. Adam is written out
+        (``torch.optim.Adam``'s update with its default moments, the same numbers): the optimiser class imports
+        ``torch._dynamo`` on first use, 1.4 s of a first plan."""
         (beta1, beta2), eps = ADAM_BETAS, ADAM_EPS
-        first, second = torch.zeros_like(params), torch.zeros_like(params)
-        for i in range(self.iters):
+        first, second = (torch.zeros_like(params), torch.zeros_like(params)) if moments is None else moments
+        for i in range(self.iters) if steps is None else steps:
             lr = self.lr * (1 - i / self.iters)  # decays to 0: a converged path
             # the gradient of the path alone: the body's own parameters (learnable lengths) get none
             (grad,) = torch.autograd.grad(energy(params).sum(), params)
@@ -251,10 +262,33 @@ class PosturePlanner:
                     params.copy_(torch.maximum(torch.minimum(params, self.limits[1].to(params)), self.limits[0].to(params)))
             if progress is not None:
                 progress.update()
+        return first, second
+
+    def rounds(self) -> list[tuple[range, int]]:
+        """The path descent's ``(steps, restarts kept after them)``: halved after each fraction of
+        :data:`PRUNE_AT` of ``iters`` (at least one kept), or one round of every restart without ``prune``."""
+        if not self.prune:
+            return [(range(self.iters), self.restarts)]
+        ends = sorted({max(1, round(f * self.iters)) for f in PRUNE_AT if round(f * self.iters) < self.iters})
+        out, begin, kept = [], 0, self.restarts
+        for end in ends:
+            kept = max(1, -(-kept // 2))  # the better half, rounded up
+            out.append((range(begin, end), kept))
+            begin = end
+        return out + [(range(begin, self.iters), kept)]
+
+    @staticmethod
+    def keep_best(energy: torch.Tensor, kept: int) -> torch.Tensor:
+        """Rows of the ``kept`` lowest energies of each batch element, for ``energy`` ``(R, B)`` stored restart-major
+        (row ``r · B + b``): ``(kept · B,)``, again restart-major, each element's in increasing energy (a NaN last)."""
+        restarts, batch = energy.shape
+        order = torch.nan_to_num(energy, nan=float("inf")).argsort(dim=0, stable=True)[:kept]  # (kept, B)
+        return (order * batch + torch.arange(batch, device=energy.device)).flatten()
 
     def _descend_paths(self, start, target, obstacles, progress) -> tuple[torch.Tensor, ...]:
-        """The two descents of :meth:`__call__`: the start ``(R · B, 1, L)`` and the rest of every restart's path
-        ``(R · B, K, L)``, and the targets and obstacles repeated for the restarts."""
+        """The two descents of :meth:`__call__`: the start ``(R · B, 1, L)`` and the rest of every kept restart's
+        path ``(R · B, K, L)`` (``R`` the restarts kept, :meth:`rounds`), and the targets and obstacles repeated
+        for them."""
         start, target, obstacles = (t.detach() for t in (start, target, obstacles))
         targets, obs = target.repeat(self.restarts, 1), obstacles.repeat(self.restarts, 1, 1)
         bends = self.bends(start)  # (R · B, L)
@@ -267,7 +301,19 @@ class PosturePlanner:
         fixed = start.repeat(self.restarts, 1).unsqueeze(1)
         free = fixed + s[1:] * (final.detach().unsqueeze(1) - fixed) + torch.sin(torch.pi * s[1:]) * bends.unsqueeze(1)
         free.requires_grad_(True)
-        self.descend(free, lambda th: self.energy(self.terms(torch.cat([fixed, th], 1), targets, obs)), progress)
+        moments, batch = None, start.shape[0]
+        for steps, kept in self.rounds():
+
+            def energy(th, fixed=fixed, targets=targets, obs=obs):
+                return self.energy(self.terms(torch.cat([fixed, th], 1), targets, obs))
+
+            moments = self.descend(free, energy, progress, steps, moments)
+            if kept < fixed.shape[0] // batch:
+                with torch.no_grad():
+                    rows = self.keep_best(energy(free).view(-1, batch), kept)
+                free = free.detach()[rows].requires_grad_(True)
+                moments = tuple(m[rows] for m in moments)
+                fixed, targets, obs = fixed[rows], targets[rows], obs[rows]
         return fixed, free, targets, obs
 
     @torch.enable_grad()
@@ -294,8 +340,8 @@ class PosturePlanner:
         with torch.no_grad():
             paths = torch.cat([fixed, free], 1)
             terms = self.terms(paths, targets, obs, samples=4 * self.samples)  # checked four times as finely
-            energy = self.energy(terms).view(self.restarts, b)
-            contact = (terms["clearance"] <= 0).view(self.restarts, b)
+            energy = self.energy(terms).view(-1, b)
+            contact = (terms["clearance"] <= 0).view(-1, b)
             best = self.select(energy, contact)
             pick = best * b + torch.arange(b, device=start.device)
             return PosturePlan(
