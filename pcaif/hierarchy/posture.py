@@ -147,15 +147,15 @@ def refined_posture(
         ``(B, L)`` radians.
     """
     lo, hi = limits[:, 0].to(posture), limits[:, 1].to(posture)
-    reach = torch.tensor([link_reach(ie, j) for j in links], dtype=posture.dtype).unsqueeze(-1)  # (C', 1)
-    index = torch.tensor(list(links))
+    reach = torch.tensor([link_reach(ie, j) for j in links], dtype=posture.dtype, device=posture.device)[:, None]  # (C', 1)
+    index = torch.tensor(list(links), device=ie.lengths.device)  # (C',): the reaching links, beside the lengths
     targets = targets.to(posture)
 
     def error(theta):  # (B, L) -> (B, 2 C')
         ends = ie.chain_from_angles(theta.to(ie.lengths))[..., :2].index_select(-2, index).to(theta)
         return ((ends - targets) / reach).flatten(1)
 
-    eye = torch.eye(posture.shape[-1], dtype=posture.dtype)
+    eye = torch.eye(posture.shape[-1], dtype=posture.dtype, device=posture.device)
     theta = posture.detach().clone()
     with torch.no_grad():
         for _ in range(steps):
