@@ -3,8 +3,10 @@
 Oracles, grouped:
 
 * closed forms: on a linear-Gaussian unit (``F`` quadratic, ``H`` written out by hand) the implicit step
-  is ``δ (I + δ H)⁻¹ (D μ̃ − ∂F/∂μ̃)``; on a stiff quadratic prior ``½ λ (x − η)²`` the error is multiplied
-  by ``1 − δλ`` a Euler step (diverging for ``δλ > 2``) and by ``1 / (1 + δλ)`` an implicit one.
+  is ``δ (I + δ H)⁻¹ (D μ̃ − ∂F/∂μ̃)`` and the exponential step the linear flow's exact solution
+  ``μ̃₀ + J⁻¹ (e^{δJ} − I) f₀`` (``J = D − H``), which Euler substeps approach at first order; on a stiff
+  quadratic prior ``½ λ (x − η)²`` the error is multiplied by ``1 − δλ`` a Euler step (diverging for
+  ``δλ > 2``), by ``1 / (1 + δλ)`` an implicit one and by ``e^{−δλ}`` an exponential one.
 * autograd: ``per_agent_hessian`` equals the blocks of ``torch.autograd.functional.hessian`` on a
   nonlinear IE pair; with causes and a ``cause_rate`` ``r`` the step is ``δ (I + δ R H)⁻¹ (D μ̃ − R ∂F/∂μ̃)``.
 * the paper's update: where Euler converges, both reach the same energy minimum; batch equals loop.
@@ -28,7 +30,16 @@ import torch
 from pcaif import Agent, Attractor, Likelihood, Precision, Prior, Unit, rollout
 from pcaif.bodies import IEArmSettings, IELinkSettings, build_ie_arm
 from pcaif.core.errors import DivergenceError
-from pcaif.core.integrators import INTEGRATORS, Euler, LinearlyImplicitEuler, get_integrator, per_agent_hessian
+from pcaif.core.generalized import shift
+from pcaif.core.integrators import (
+    INTEGRATORS,
+    Euler,
+    ExponentialEuler,
+    LinearlyImplicitEuler,
+    get_integrator,
+    per_agent_hessian,
+    shift_matrix,
+)
 from pcaif.core.settings import ConfigError, IntegratorSettings
 from pcaif.core.unit import flatten_beliefs, unflatten_beliefs
 from pcaif.core.update import UpdateFunction, leaves
@@ -112,7 +123,48 @@ def test_implicit_step_is_the_closed_form_on_a_linear_gaussian_unit():
     assert_close(new["u"][0], mu + step.reshape(batch, 2, n), EXACT, "δ (I + δH)⁻¹ (Dμ̃ − ∂F/∂μ̃)")
 
 
-@pytest.mark.parametrize("integrator, factor", [("euler", 1 - 3.0), ("implicit", 1 / (1 + 3.0))])
+def linear_flow_solution(agent: Agent, inputs, dt: float) -> torch.Tensor:
+    """``μ̃(δ)`` of the linear flow ``dμ̃/dt = f₀ + J (μ̃ − μ̃₀)`` of a quadratic ``F`` (one unit, states only):
+    ``μ̃₀ + J⁻¹ (e^{δJ} − I) f₀``, ``J = D − H`` with ``H`` from autograd and ``D`` the order shift."""
+    mu = agent.units["u"].mu_x.clone()  # (B, K, n)
+    z, f = flat_free_energy(agent, inputs, agent.beliefs())
+    hessian, grad = hessian_blocks(f, z), torch.autograd.functional.jacobian(f, z)
+    k, n = mu.shape[1:]
+    d = torch.kron(torch.diag(torch.ones(k - 1, dtype=F64), 1), torch.eye(n, dtype=F64))  # (μ₁, …, μ_{K−1}, 0)
+    jacobian = d - hessian  # (B, N, N)
+    f0 = mu.flatten(1) @ d.T - grad
+    grown = torch.linalg.matrix_exp(dt * jacobian) - torch.eye(k * n, dtype=F64)
+    return mu + torch.linalg.solve(jacobian, (grown @ f0.unsqueeze(-1))).squeeze(-1).reshape(mu.shape)
+
+
+def test_exponential_step_is_the_exact_linear_flow_and_the_limit_of_euler_substeps():
+    """On the linear-Gaussian unit the flow is linear, so one exponential step is its exact solution over
+    ``δ`` (which ``linear_flow_solution`` writes with ``J⁻¹``, not the step's block exponential); Euler in
+    ``K`` substeps approaches it at first order: its error halves when ``K`` doubles."""
+    gen = torch.Generator().manual_seed(7)
+    dt = 0.6
+    agent, inputs, _ = linear_gaussian(gen, 3, dt=dt, integrator="exponential")
+    exact = linear_flow_solution(agent, inputs, dt)
+    assert_close(agent.update(inputs).beliefs["u"][0], exact, EXACT, "δ φ₁(δJ) f₀")
+    errors = []
+    for substeps in (256, 512):
+        agent.integrator, agent.substeps = Euler(), substeps
+        errors.append((agent.update(inputs).beliefs["u"][0] - exact).abs().max().item())
+    assert errors[1] < 1e-3 and 1.9 < errors[0] / errors[1] < 2.1, errors
+
+
+def test_shift_matrix_is_the_order_shift():
+    gen = torch.Generator().manual_seed(12)
+    beliefs = [randn(gen, 2, 3, 4), randn(gen, 2, 1, 2), randn(gen, 2, 2, 1, 3)]
+    flat = torch.cat([b.flatten(1) for b in beliefs], 1)
+    shifted = torch.cat([shift(b).flatten(1) for b in beliefs], 1)
+    assert_close(flat @ shift_matrix(beliefs).T, shifted, EXACT)
+
+
+@pytest.mark.parametrize(
+    "integrator, factor",
+    [("euler", 1 - 3.0), ("implicit", 1 / (1 + 3.0)), ("exponential", float(torch.exp(torch.tensor(-3.0, dtype=F64))))],
+)
 def test_stiff_quadratic_euler_diverges_implicit_contracts(integrator, factor):
     agent, inputs = stiff_prior(30.0, integrator)  # δλ = 3 > 2
     errors = [agent.units["u"].mu_x[:, 0].clone()]
@@ -145,11 +197,12 @@ def test_implicit_step_takes_no_curvature_where_autograd_gives_none():
     assert_close(new[1, 0], x + dt * torch.linalg.solve(torch.eye(2, dtype=F64) + dt * hessian, force), EXACT)
 
 
-def test_hessian_every_reuses_a_constant_hessian():
+@pytest.mark.parametrize("cls", [LinearlyImplicitEuler, ExponentialEuler])
+def test_hessian_every_reuses_a_constant_hessian(cls):
     """On a quadratic ``F`` the Hessian is constant, so reusing it changes nothing."""
     runs = []
     for every in (1, 3):
-        agent, inputs, _ = linear_gaussian(torch.Generator().manual_seed(3), 2, integrator=LinearlyImplicitEuler(every))
+        agent, inputs, _ = linear_gaussian(torch.Generator().manual_seed(3), 2, integrator=cls(every))
         for _ in range(7):
             agent.step(inputs=inputs)
         runs.append(agent.units["u"].mu_x.clone())
@@ -235,6 +288,7 @@ def test_implicit_and_euler_reach_the_same_energy_minimum():
         z, f = flat_free_energy(agent, inputs, agent.beliefs())
         assert torch.autograd.functional.jacobian(f, z).abs().max() < 1e-12, f"{integrator}: ∂F/∂μ = 0 at the end"
     assert_close(finals["implicit"], finals["euler"], EXACT)
+    assert_close(finals["exponential"], finals["euler"], EXACT)
 
 
 def test_implicit_batch_equals_loop():
@@ -284,8 +338,9 @@ def test_stiff_ie_arm_one_substep_euler_diverges():
         rollout(agent, plant, 30, seed=0, progress=False)
 
 
-def test_stiff_ie_arm_one_substep_implicit_reaches_the_ball():
-    agent, plant, tolerance = stiff_arm("implicit")
+@pytest.mark.parametrize("method", ["implicit", "exponential"])
+def test_stiff_ie_arm_one_substep_implicit_reaches_the_ball(method):
+    agent, plant, tolerance = stiff_arm(method)
     obs, closest = plant.reset(0), float("inf")
     for _ in range(60):  # first within the tolerance at step 53 (Euler in 4 substeps: 77)
         obs, _ = plant.step(agent.step(obs).action)
@@ -296,13 +351,13 @@ def test_stiff_ie_arm_one_substep_implicit_reaches_the_ball():
 # ----------------------------------------------------------------------------- error paths
 def test_unknown_integrator_names_the_valid_ones():
     unit = Unit("u", (1,), orders=1)
-    with pytest.raises(ValueError, match=r"\['euler', 'implicit'\].*'rk4'"):
+    with pytest.raises(ValueError, match=r"\['euler', 'exponential', 'implicit'\].*'rk4'"):
         Agent([unit], dt=0.1, integrator="rk4")
     with pytest.raises(ValueError, match="one of"):
         get_integrator(3)
-    with pytest.raises(ConfigError, match=r"method must be one of \['euler', 'implicit'\]"):
+    with pytest.raises(ConfigError, match=r"method must be one of \['euler', 'exponential', 'implicit'\]"):
         IntegratorSettings(method="rk4").validate()
-    with pytest.raises(ConfigError, match="hessian_every applies to method 'implicit' only"):
+    with pytest.raises(ConfigError, match="hessian_every applies to methods 'exponential' and 'implicit' only"):
         IntegratorSettings(hessian_every=2).validate()
     with pytest.raises(ValueError, match="hessian_every must be an integer >= 1"):
         LinearlyImplicitEuler(0)

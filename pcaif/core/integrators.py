@@ -11,8 +11,11 @@ tensors ``y`` it is given (the proprioceptive observation, for the action of ``e
 * ``"euler"`` (:class:`Euler`, the default): the paper's explicit step ``μ̃ ← μ̃ + δ (D μ̃ − R ∂F/∂μ̃)``.
   It is stable while ``δ λ_max(R H) < 2``, ``H`` the Hessian of ``F``: a stiff precision needs substeps.
 * ``"implicit"`` (:class:`LinearlyImplicitEuler`): ``μ̃ ← μ̃ + δ (I + δ R H₊)⁻¹ (D μ̃ − R ∂F/∂μ̃)``, one
-  linearised backward-Euler step of the gradient (the shift ``D`` stays explicit), per agent: its stiff
+  linearised backward-Euler step of the gradient (the shift ``D`` is not in the matrix), per agent: its stiff
   modes are damped at any ``δ λ_max``, at the cost of the agent's Hessian and one eigendecomposition a step.
+* ``"exponential"`` (:class:`ExponentialEuler`): ``μ̃ ← μ̃ + δ φ₁(δ (D − R H₊)) (D μ̃ − R ∂F/∂μ̃)``, the exact
+  step of the flow linearised at the beliefs, the shift included: stable at any ``δ λ_max`` like the
+  implicit step, and a moving path is not slowed by it (one matrix exponential more a Hessian).
 
 Both have the same fixed points (where ``D μ̃ = R ∂F/∂μ̃``).
 
@@ -31,7 +34,16 @@ from torch.fx.experimental.proxy_tensor import get_proxy_mode
 
 from .generalized import shift
 
-__all__ = ["Euler", "INTEGRATORS", "Integrator", "LinearlyImplicitEuler", "get_integrator", "per_agent_hessian"]
+__all__ = [
+    "Euler",
+    "ExponentialEuler",
+    "INTEGRATORS",
+    "Integrator",
+    "LinearlyImplicitEuler",
+    "get_integrator",
+    "per_agent_hessian",
+    "shift_matrix",
+]
 
 
 class Integrator:
@@ -117,7 +129,7 @@ class LinearlyImplicitEuler(Integrator):
 
     def step(self, free_energy, beliefs, rates, others, dt):
         _refuse_tracing()
-        n, key = len(beliefs), (tuple([(mu.shape, mu.dtype, mu.device) for mu in beliefs]), tuple(rates))
+        n, key = len(beliefs), (tuple([(mu.shape, mu.dtype, mu.device) for mu in beliefs]), tuple(rates), dt)
         last = self._last if self._last is not None and self._last.key == key else None
         fresh = last is None or last.age + 1 >= self.hessian_every
         grads = torch.autograd.grad(free_energy.sum(), [*beliefs, *others], allow_unused=True, create_graph=fresh)
@@ -125,27 +137,76 @@ class LinearlyImplicitEuler(Integrator):
         root = _flatten([torch.full_like(mu[:1], r**0.5) for mu, r in zip(beliefs, rates, strict=True)])[0]  # (N,): √R
         if fresh:  # R^½ H R^½: symmetric, with the eigenvalues of R H
             hessian = _finite(per_agent_hessian(belief_grads, beliefs).detach())
-            last = _Curvature(key, 0, *_clamped_eigh(root[:, None] * hessian * root))
+            last = _Curvature(key, 0, self._propagator(root[:, None] * hessian * root, beliefs, dt))
         else:
             last = last._replace(age=last.age + 1)
         self._last = last if self.hessian_every > 1 else None
         force = _flatten([shift(mu) - r * g for mu, g, r in zip(beliefs, belief_grads, rates, strict=True)]).detach()  # (B, N)
-        delta = dt * root * _damped_solve(last.curvature, last.basis, force / root, dt)
+        delta = dt * root * self._propagate(last.operator, force / root, dt)
         steps = delta.split([mu[0].numel() for mu in beliefs], dim=1)
         new = [(mu + d.reshape(mu.shape)).detach() for mu, d in zip(beliefs, steps, strict=True)]
         return new, [None if g is None else g.detach() for g in grads[n:]]
 
+    def _propagator(self, hessian: torch.Tensor, beliefs: Sequence[torch.Tensor], dt: float) -> tuple[torch.Tensor, ...]:
+        """What :meth:`_propagate` needs from ``R^½ H R^½`` ``(B, N, N)``: its clamped eigendecomposition."""
+        return _clamped_eigh(hessian)
+
+    def _propagate(self, operator: tuple[torch.Tensor, ...], force: torch.Tensor, dt: float) -> torch.Tensor:
+        """``(I + δ R^½ H₊ R^½)⁻¹ f`` for the scaled force ``f = R^-½ (D μ̃ − R ∂F/∂μ̃)`` ``(B, N)``."""
+        return _damped_solve(*operator, force, dt)
+
     def __repr__(self) -> str:
-        return f"LinearlyImplicitEuler(hessian_every={self.hessian_every})"
+        return f"{type(self).__name__}(hessian_every={self.hessian_every})"
+
+
+class ExponentialEuler(LinearlyImplicitEuler):
+    r"""One exponential (Rosenbrock) Euler step of the whole flow, per agent:
+
+        Δμ = δ φ₁(δ J) (D μ̃ − R ∂F/∂μ̃),   J = D − R H₊,   φ₁(Z) = Σₖ Zᵏ / (k + 1)!
+
+    ``J`` is the Jacobian of the flow linearised at the beliefs, the shift included, with the Hessian's
+    negative eigenvalues clamped as in :class:`LinearlyImplicitEuler`. Where ``F`` is quadratic (a linear
+    flow) the step is the flow's exact solution over ``δ``, whatever the stiffness: the limit of Euler
+    substeps, without them. The linearly implicit step instead treats ``D`` as constant over the step and
+    damps every mode by ``1 / (1 + δλ)`` instead of ``e^{−δλ}``, so a path that moves (a moving target,
+    a commanded velocity) lags the exact flow by up to a step of its motion at each level it passes.
+
+    ``φ₁(δ J)`` is the top-right block of the matrix exponential of ``[[δ J, I], [0, 0]]`` (``(B, 2N, 2N)``),
+    computed with the Hessian (every ``hessian_every`` steps) and then applied to each step's force.
+    Same cost otherwise, same fixed points, same refusal to be traced.
+    """
+
+    name = "exponential"
+
+    def _propagator(self, hessian, beliefs, dt):
+        curvature, basis = _clamped_eigh(hessian)
+        jacobian = dt * (shift_matrix(beliefs).to(hessian) - basis @ (curvature.unsqueeze(-1) * basis.mT))  # δ J (B, N, N)
+        batch, n = jacobian.shape[:2]
+        augmented = jacobian.new_zeros(batch, 2 * n, 2 * n)
+        augmented[:, :n, :n] = jacobian
+        augmented[:, :n, n:] = torch.eye(n, dtype=jacobian.dtype, device=jacobian.device)
+        return (torch.linalg.matrix_exp(augmented)[:, :n, n:],)  # φ₁(δ J)
+
+    def _propagate(self, operator, force, dt):
+        return (operator[0] @ force.unsqueeze(-1)).squeeze(-1)
+
+
+def shift_matrix(beliefs: Sequence[torch.Tensor]) -> torch.Tensor:
+    """``D`` on one agent's flattened beliefs ``(N, N)``: order ``k + 1`` of each tensor ``(B, K, *S)`` onto order ``k``."""
+    blocks = []
+    for mu in beliefs:
+        orders, size = mu.shape[1], mu[0, 0].numel()
+        up = torch.diag(torch.ones(orders - 1, dtype=mu.dtype, device=mu.device), 1)
+        blocks.append(torch.kron(up, torch.eye(size, dtype=mu.dtype, device=mu.device)))
+    return torch.block_diag(*blocks)
 
 
 class _Curvature(NamedTuple):
-    """The kept eigendecomposition of ``R^½ H R^½``, for beliefs of ``key``, computed ``age`` steps ago."""
+    """What an integrator keeps of ``R^½ H R^½`` for beliefs of ``key``, computed ``age`` steps ago."""
 
     key: tuple
     age: int
-    curvature: torch.Tensor  #: ``(B, N)`` eigenvalues, clamped at 0
-    basis: torch.Tensor  #: ``(B, N, N)`` eigenvectors (columns)
+    operator: tuple  #: the integrator's ``_propagator``: ``(eigenvalues clamped at 0 (B, N), eigenvectors (B, N, N))`` or ``(φ₁ (B, N, N),)``
 
 
 def per_agent_hessian(grads: Sequence[torch.Tensor], beliefs: Sequence[torch.Tensor]) -> torch.Tensor:
@@ -220,7 +281,9 @@ def _descend(mu: torch.Tensor, grad: torch.Tensor | None, dt: float, rate: float
 
 
 #: the integrators by name (read-only)
-INTEGRATORS: MappingProxyType[str, type[Integrator]] = MappingProxyType({c.name: c for c in (Euler, LinearlyImplicitEuler)})
+INTEGRATORS: MappingProxyType[str, type[Integrator]] = MappingProxyType(
+    {c.name: c for c in (Euler, ExponentialEuler, LinearlyImplicitEuler)}
+)
 
 
 def get_integrator(integrator: str | Integrator) -> Integrator:

@@ -85,8 +85,9 @@ class IntegratorSettings(Settings):
         dt: belief update step, and the plant's time step.
         substeps: integrator steps per plant step, each of ``dt / substeps``, for stiff models.
         method: how each step is taken, a name of :data:`~pcaif.core.integrators.INTEGRATORS`: ``"euler"``
-            (the paper's explicit step) or ``"implicit"`` (linearly implicit: stiff models in one step).
-        hessian_every: with ``"implicit"``, the steps between two computations of the Hessian (1: every
+            (the paper's explicit step), ``"implicit"`` (linearly implicit: stiff models in one step) or
+            ``"exponential"`` (the linearised flow's exact step: stiff models in one step, moving paths unslowed).
+        hessian_every: with ``"implicit"`` or ``"exponential"``, the steps between two computations of the Hessian (1: every
             step, a pure update; see :class:`~pcaif.core.integrators.LinearlyImplicitEuler`).
 
     The action's step ``dt_action`` belongs to the reflex arc (:class:`pcaif.bodies.ProprioSettings`).
@@ -102,11 +103,12 @@ class IntegratorSettings(Settings):
         self.require_at_least(1, "substeps", "hessian_every")
         if self.method not in INTEGRATORS:
             raise ConfigError(f"method must be one of {sorted(INTEGRATORS)}, got {self.method!r}")
-        if self.hessian_every != 1 and self.method != LinearlyImplicitEuler.name:
-            raise ConfigError(f"hessian_every applies to method 'implicit' only, got {self.hessian_every} with {self.method!r}")
+        if self.hessian_every != 1 and not issubclass(INTEGRATORS[self.method], LinearlyImplicitEuler):
+            raise ConfigError(
+                f"hessian_every applies to methods 'exponential' and 'implicit' only, got {self.hessian_every} with {self.method!r}"
+            )
 
     def make_integrator(self) -> Integrator:
         """The integrator named by :attr:`method`, for ``Agent(integrator=...)``."""
-        if self.method == LinearlyImplicitEuler.name:
-            return LinearlyImplicitEuler(self.hessian_every)
-        return INTEGRATORS[self.method]()
+        cls = INTEGRATORS[self.method]
+        return cls(self.hessian_every) if issubclass(cls, LinearlyImplicitEuler) else cls()
