@@ -3,7 +3,7 @@
 Targets (the issue): every seed picks the ball and places it within 20 of the goal [reference code: picked in 7
 of 10 seeds, never placed]. The full ten-seed run (``pcaif run pick_and_place --set seeds=10``, slow tier)
 places in 10/10 with no drop; the default tier runs seed 8 alone, whose ball first comes within reach at step
-274, and asks what the full run shows for it (picked at 285, placed at 392). The plant's grasp rule is checked
+274, and asks what the full run shows for it (picked at 285, placed at 372). The plant's grasp rule is checked
 in ``tests/test_grasp.py``.
 """
 
