@@ -4,10 +4,11 @@
     python benchmarks/random_reach_integrators.py --seeds 0 1 --modes static --steps 400
 
 Each run is the task as configured (``configs/random_reach.yaml``: 20 trials, 600 steps) with one
-integrator setting: ``euler16`` (the YAML's 16 Euler substeps) or ``implicit_h4`` (one linearly implicit
-step a plant step, its Hessian every 4 steps; ``docs/integrators.md``). ``ms_per_step`` is the rollout's,
+integrator setting: ``euler16`` (the YAML's 16 Euler substeps), ``implicit_h4`` (one linearly implicit
+step a plant step, its Hessian every 4 steps) or ``exponential_h4`` (one exponential step, the same Hessian;
+``docs/integrators.md``). ``ms_per_step`` is the rollout's,
 on one thread; a run that diverges is recorded with its error. Rows go to
-``results/random_reach_integrators.json``.
+``results/random_reach_integrators.json`` (``--results NAME``: ``results/NAME.json``).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from _results import write_results
 SETTINGS = {
     "euler16": {},
     "implicit_h4": {"integrator": {"substeps": 1, "method": "implicit", "hessian_every": 4}},
+    "exponential_h4": {"integrator": {"substeps": 1, "method": "exponential", "hessian_every": 4}},
 }
 KEPT = ("success_rate", "mean_steps_to_reach", "final_error_median", "collisions", "min_clearance")
 
@@ -51,9 +53,10 @@ def run(mode: str, setting: str, seed: int, steps: int | None) -> dict:
     return row | {k: metrics[k] for k in KEPT if k in metrics} | {"ms_per_step": round(result.ms_per_step, 2)}
 
 
-def kept_rows(modes: set[str]) -> list[dict]:
-    """The stored rows of the modes not in ``modes``, each with the ``command``, ``date`` and ``note`` of its run."""
-    path = _results.RESULTS / "random_reach_integrators.json"
+def kept_rows(modes: set[str], name: str = "random_reach_integrators") -> list[dict]:
+    """The stored rows of ``results/<name>.json`` of the modes not in ``modes``, each with the ``command``, ``date``
+    and ``note`` of its run."""
+    path = _results.RESULTS / f"{name}.json"
     if not path.exists():
         return []
     old = json.loads(path.read_text())
@@ -69,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=None, help="steps a run (default: the YAML's)")
     parser.add_argument("--note", default="", help="what else ran on the machine, kept with the figures")
     parser.add_argument("--merge", action="store_true", help="keep the stored rows of the modes not run now")
+    parser.add_argument("--results", default="random_reach_integrators", help="the results file's name (no .json)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     warnings.simplefilter("ignore")  # the planner's warning about a bad plan shows in the metrics
@@ -79,8 +83,8 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append(run(mode, setting, seed, args.steps))
                 print(json.dumps(rows[-1]), flush=True)
     if args.merge:
-        rows = kept_rows(set(args.modes)) + rows
-    write_results("random_reach_integrators", rows, note=args.note)
+        rows = kept_rows(set(args.modes), args.results) + rows
+    write_results(args.results, rows, note=args.note)
     return 0
 
 
