@@ -1,10 +1,7 @@
 # fig:example_matrix: 23-DoF body (pelvis root: spine, head, two arms, two legs; models/human_body.py); both
 # fingertips and the head to targets while a ball sweeps in from the right and bounces back
-presets: [stiff_ie]
 steps: 800
-body: {length_unit: 80.0}
 reach_tolerance: 15.0
-repulsion: {gain: 4.0}
 targets:
   - {name: target_left, start: [-130.0, 210.0], link: l_fingers}
   - {name: target_right, start: [140.0, 180.0], link: r_fingers}

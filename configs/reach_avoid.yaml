@@ -2,9 +2,7 @@
 # postures planned around the square before moving
 presets: [stiff_ie]
 steps: 400
-body:
-  length_unit: 150.0
-  init_deg: [90.0, 0.0, 0.0, 0.0]
+body: {init_deg: [90.0, 0.0, 0.0, 0.0]}
 planner: {enabled: true, pi: 4.0, speed: 0.4}
 targets:
   - {name: ball, start: [280.0, 220.0], link: -1}

@@ -7,8 +7,8 @@ import dataclasses
 import torch
 
 from pcaif import Task
-from pcaif.bodies import IEArmSettings, build_ie_arm
-from pcaif.config import TaskConfig
+from pcaif.bodies import IEArmSettings, build_ie_arm, ie_integrator
+from pcaif.config import IntegratorSettings, TaskConfig
 from pcaif.metrics import reach_metrics
 from pcaif.plotting import Curve, Panel, ie_arm_scene, panel_figure
 from pcaif.rollout import section
@@ -16,7 +16,10 @@ from pcaif.rollout import section
 
 @dataclasses.dataclass
 class IEArmConfig(TaskConfig, IEArmSettings):
-    """The run's settings and the IE arm's (:class:`~pcaif.bodies.IEArmSettings`)."""
+    """The run's settings and the IE arm's (:class:`~pcaif.bodies.IEArmSettings`); the integrator's substeps
+    are chosen from the curvature unless set (:func:`~pcaif.bodies.ie_integrator`)."""
+
+    integrator: IntegratorSettings = dataclasses.field(default_factory=ie_integrator)
 
     def check(self) -> None:
         TaskConfig.check(self)
@@ -47,6 +50,8 @@ class IEArmTask(Task):
         agent, plant, self.target_links = build_ie_arm(
             cfg, cfg.integrator, batch_size=cfg.batch_size, seed=cfg.seed, device=cfg.device, **self.model_parts(cfg)
         )
+        for config in {id(c): c for c in (cfg, self.cfg)}.values():  # the substeps taken, for the runner and the record
+            config.integrator = dataclasses.replace(config.integrator, substeps=agent.substeps)
         return agent, plant
 
     def scene(self, data, t):

@@ -53,7 +53,8 @@ def test_the_stiff_preset_is_written_once():
     assert len(users) >= 4, users
     for name in users:
         cfg = resolve_config(name)
-        assert cfg.integrator.substeps == 4 and cfg.ie.pi_extrinsic == 3.0, name
+        assert cfg.ie.pi_extrinsic == 3.0, name
+    assert "integrator" not in load_yaml(ROOT / "configs" / "presets" / "stiff_ie.yaml")  # the IE arm chooses its substeps
     configs = ROOT / "configs"
     assert sum("pi_extrinsic: 3.0" in p.read_text() for p in configs.rglob("*.yaml")) == 1
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import warnings
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -27,7 +28,10 @@ from torch import nn
 
 from ..core import Agent, Constraint, Likelihood, Precision, Prior, Sensor, SensorMap
 from ..core.errors import check_tensor
+from ..core.integrators import per_agent_hessian
 from ..core.settings import ConfigError, IntegratorSettings, Settings
+from ..core.unit import flatten_beliefs
+from ..core.update import leaves
 from ..hierarchy import (
     ExtrinsicAttractor,
     JointLimits,
@@ -64,12 +68,19 @@ __all__ = [
     "RepulsionSettings",
     "VisionSettings",
     "build_ie_arm",
+    "curvature_substeps",
+    "ie_integrator",
     "ie_proprio",
     "scene_specs",
     "start_at",
 ]
 
 OBSTACLE_RADIUS = 30.0  #: an obstacle's radius (plant units) when its spec gives none
+#: the largest ``δ λ_max`` an Euler substep takes when the substeps are chosen from the curvature: at 1 or less
+#: the linearised step's factor ``1 − δλ`` of every mode lies in ``[0, 1)``, so no mode overshoots; below 2 a
+#: mode is only stable, and rings (``docs/scaling.md``)
+STABLE_STEP = 1.0
+MAX_SUBSTEPS = 64  #: the most substeps chosen from the curvature; a stiffer agent warns (use the implicit integrator)
 
 
 @dataclasses.dataclass
@@ -300,6 +311,41 @@ class PlannerSettings(Settings):
         self.require_at_least(1, "waypoints", "samples", "restarts", "iters")
         self.require_nonnegative("margin")
         self.require_positive("speed", "gain", "pi")
+
+
+def ie_integrator() -> IntegratorSettings:
+    """The IE arms' integrator: Euler steps of ``dt`` 0.3, as many substeps a plant step as the curvature asks
+    (``substeps`` 0: :func:`curvature_substeps`)."""
+    return IntegratorSettings(substeps=0)
+
+
+def curvature_substeps(agent: Agent, obs: dict[str, torch.Tensor], dt: float) -> int:
+    """The fewest Euler substeps ``K`` of a plant step ``dt`` with ``(dt / K) λ_max ≤ STABLE_STEP``.
+
+    ``λ_max`` is the largest eigenvalue of ``R^½ H R^½`` over the batch, ``H`` each agent's Hessian of ``F``
+    in its beliefs at their current values and the observation ``obs`` (nothing is stored), ``R`` the rate of
+    each belief (1, or its unit's ``cause_rate``): the explicit step ``μ̃ ← μ̃ + δ (Dμ̃ − R ∂F/∂μ̃)`` moves mode
+    ``λ`` by ``1 − δλ``. Entries autograd cannot give (a norm's second derivative at zero) count as 0. At most
+    :data:`MAX_SUBSTEPS`, with a warning when the curvature asks for more.
+    """
+    inputs, _ = agent.sensors.read(obs)
+    beliefs = leaves(agent.beliefs())
+    wrt, structure = flatten_beliefs(beliefs)
+    rates = [r for name, has_v in structure for r in ([1.0, agent.units[name].cause_rate] if has_v else [1.0])]
+    with torch.enable_grad():
+        grads = torch.autograd.grad(agent.free_energy(inputs, beliefs)[0].sum(), wrt, create_graph=True)
+        hessian = per_agent_hessian(grads, wrt).detach()  # (B, N, N)
+    hessian = torch.where(torch.isfinite(hessian), hessian, torch.zeros_like(hessian))
+    root = torch.cat([torch.full((mu[0].numel(),), rate) for mu, rate in zip(wrt, rates, strict=True)]).sqrt().to(hessian)
+    lam = float(torch.linalg.eigvalsh(root[:, None] * hessian * root).amax())
+    substeps = max(1, math.ceil(dt * lam / STABLE_STEP))
+    if substeps > MAX_SUBSTEPS:
+        warnings.warn(
+            f"integrator.substeps: the curvature asks for {substeps} Euler substeps (dt·λ_max {dt * lam:.1f}); "
+            f"taking {MAX_SUBSTEPS}: set integrator.method=implicit for a model this stiff",
+            stacklevel=2,
+        )
+    return min(substeps, MAX_SUBSTEPS)
 
 
 def ie_proprio() -> ProprioSettings:
@@ -541,13 +587,15 @@ def build_ie_arm(
 
     Args:
         arm: the body, its scene and its settings (validated here).
-        integrator: ``dt`` and ``substeps`` (default :class:`~pcaif.config.IntegratorSettings`).
+        integrator: ``dt``, ``substeps`` and ``method`` (default :func:`ie_integrator`). ``substeps`` 0 takes
+            :func:`curvature_substeps` at the initial beliefs and the plant's first observation (Euler; one
+            step for the implicit method); the agent's ``substeps`` holds the number taken.
         batch_size: independent agents; seed: of the posture planner's random starts.
         intrinsic_prior: a prior over the intrinsic unit's states (e.g. an :class:`OrientationHold`), or ``None``.
         paths: more extrinsic dynamics that act on one link each (``LineAttractor``, ``CircleAttractor``); the
             links they move get the attracted links' ``attractor.pi``.
     """
-    integrator = IntegratorSettings() if integrator is None else integrator
+    integrator = ie_integrator() if integrator is None else integrator
     arm.validate()
     integrator.validate()
     body, scale, dt = arm.body.spec(), arm.body.unit_length(), integrator.dt
@@ -603,7 +651,7 @@ def build_ie_arm(
         sensors=SensorMap(sensors),
         action_map=action_map,
         dt_action=arm.proprio.dt_action,
-        substeps=integrator.substeps,
+        substeps=max(1, integrator.substeps),
         integrator=integrator.make_integrator(),
     )
     world = {"objects": scene_specs(arm), "noise": proprio_noise(arm.proprio), "batch_size": batch_size, "device": device}
@@ -612,6 +660,8 @@ def build_ie_arm(
         plant = TorqueArm.from_body(body, dt=dt, torque_limit=arm.actuator.bound(), **constants, **world)
     else:
         plant = ArmWorld.from_body(body, dt=dt, **world)
+    if integrator.substeps == 0 and integrator.method == "euler":  # the implicit step is stable in one
+        agent.substeps = curvature_substeps(agent, plant.reset(seed), dt)
     return IEArm(agent, plant, target_links)
 
 

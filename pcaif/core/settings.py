@@ -83,7 +83,9 @@ class IntegratorSettings(Settings):
 
     Attributes:
         dt: belief update step, and the plant's time step.
-        substeps: integrator steps per plant step, each of ``dt / substeps``, for stiff models.
+        substeps: integrator steps per plant step, each of ``dt / substeps``, for stiff models; 0: as many as
+            the energy's curvature asks, chosen by the agent's builder (the IE arm:
+            :func:`~pcaif.bodies.curvature_substeps`).
         method: how each step is taken, a name of :data:`~pcaif.core.integrators.INTEGRATORS`: ``"euler"``
             (the paper's explicit step), ``"implicit"`` (linearly implicit: stiff models in one step) or
             ``"exponential"`` (the linearised flow's exact step: stiff models in one step, moving paths unslowed).
@@ -100,7 +102,8 @@ class IntegratorSettings(Settings):
 
     def check(self) -> None:
         self.require_positive("dt")
-        self.require_at_least(1, "substeps", "hessian_every")
+        self.require_at_least(0, "substeps")
+        self.require_at_least(1, "hessian_every")
         if self.method not in INTEGRATORS:
             raise ConfigError(f"method must be one of {sorted(INTEGRATORS)}, got {self.method!r}")
         if self.hessian_every != 1 and not issubclass(INTEGRATORS[self.method], LinearlyImplicitEuler):

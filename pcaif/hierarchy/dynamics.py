@@ -273,6 +273,8 @@ class SumDynamics(nn.Module):
         self.parts = nn.ModuleList(parts)
 
     def forward(self, x: torch.Tensor, v: torch.Tensor | None) -> torch.Tensor:
+        if not self.parts:  # nothing acts: no motion
+            return torch.zeros_like(x)
         if len(self.parts) == 1:
             return self.parts[0](x, v)
         return torch.stack([f(x, v) for f in self.parts]).sum(0)
