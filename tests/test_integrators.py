@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 import warnings
 from pathlib import Path
 
@@ -363,10 +364,11 @@ def test_unknown_integrator_names_the_valid_ones():
         LinearlyImplicitEuler(0)
 
 
-def test_compiled_update_falls_back_to_eager_for_the_implicit_integrator():
-    """The implicit step cannot be traced: ``compile_update`` warns once, naming why, and the agent takes the
-    eager implicit steps, each multiplying the error by ``1 / (1 + δλ)``."""
-    agent, inputs = stiff_prior(30.0, "implicit")
+@pytest.mark.parametrize("method, factor", [("implicit", 1 / (1 + 3.0)), ("exponential", math.exp(-3.0))])
+def test_compiled_update_falls_back_to_eager_for_the_implicit_integrator(method, factor):
+    """The implicit and exponential steps cannot be traced: ``compile_update`` warns once, naming why, and the
+    agent takes the eager steps, each multiplying the error by ``1 / (1 + δλ)`` or ``e^{−δλ}``."""
+    agent, inputs = stiff_prior(30.0, method)
     agent.compile_update(inductor=False)
     start = agent.units["u"].mu_x[:, 0].clone()
     with warnings.catch_warnings(record=True) as caught:
@@ -374,8 +376,8 @@ def test_compiled_update_falls_back_to_eager_for_the_implicit_integrator():
         for _ in range(3):
             agent.step(inputs=inputs)
     (message,) = [str(w.message) for w in caught]
-    assert "cannot be traced or compiled" in message and "runs eagerly" in message
-    assert_close(agent.units["u"].mu_x[:, 0], start / (1 + 3.0) ** 3, EXACT, "three implicit steps")
+    assert f"integrator '{method}' cannot be traced or compiled" in message and "runs eagerly" in message
+    assert_close(agent.units["u"].mu_x[:, 0], start * factor**3, EXACT, "three eager steps")
 
 
 # ----------------------------------------------------------------------------- the benchmark, smoke-run

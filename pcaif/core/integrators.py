@@ -128,7 +128,7 @@ class LinearlyImplicitEuler(Integrator):
         self._last = None
 
     def step(self, free_energy, beliefs, rates, others, dt):
-        _refuse_tracing()
+        _refuse_tracing(self.name)
         n, key = len(beliefs), (tuple([(mu.shape, mu.dtype, mu.device) for mu in beliefs]), tuple(rates), dt)
         last = self._last if self._last is not None and self._last.key == key else None
         fresh = last is None or last.age + 1 >= self.hessian_every
@@ -251,13 +251,13 @@ def _damped_solve(curvature: torch.Tensor, basis: torch.Tensor, rhs: torch.Tenso
     return (basis @ coefficients.unsqueeze(-1)).squeeze(-1)
 
 
-def _refuse_tracing() -> None:
+def _refuse_tracing(name: str) -> None:
     """Raise inside ``make_fx`` or ``torch.compile`` (:meth:`~pcaif.Agent.compile_update`): the batched
     Hessian-vector products do not trace, and unrolled into one product a column they make a graph that
     inductor fails on (``RecursionError`` for an IE arm of 3 links)."""
     if get_proxy_mode() is not None or torch.compiler.is_compiling():
         raise NotImplementedError(
-            "integrator 'implicit' cannot be traced or compiled (compile_update): use the eager update, "
+            f"integrator '{name}' cannot be traced or compiled (compile_update): use the eager update, "
             "or integrator 'euler' with substeps for a compiled one"
         )
 
