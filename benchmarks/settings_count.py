@@ -8,13 +8,21 @@ git (``git show REV:configs/<task>.yaml``, and ``configs/presets/<name>.yaml`` a
 :func:`pcaif.config.config_layers`, so presets expand as the runner expands them; ``task:`` is not a
 setting. ``defaults()`` is the installed task class's (the working tree's code), counted for ``--now``
 only: at ``2bd5b57`` (before the architecture refactor) there were no presets and no ``defaults()``, and
-the YAMLs were flat. What a component's dataclass defaults hold is not counted at either revision.
-Results go to ``benchmarks/results/settings_count.json``.
+the YAMLs were flat.
+
+A task's own config class counts too, at both revisions: every field it gives a default of its own that is
+a field of a library config class (:data:`LIBRARY_CONFIGS`), read from the task's module at the revision
+(``models/<task>.py`` or ``models/<task>/config.py``) by its syntax tree. At ``2bd5b57`` most tasks set their
+tuning there (``length_unit``, ``substeps``, ``pi_extrinsic``), and the YAML held only a few keys. A field
+of its own that no library class has (``pi_hold``) is a component's default and is not counted, nor is
+what a library dataclass's defaults hold. A class field counts as one key (``posture``), even where it
+replaces several leaves. Results go to ``benchmarks/results/settings_count.json``.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import subprocess
 from collections.abc import Mapping
 from pathlib import Path
@@ -28,6 +36,9 @@ from pcaif.tasks import get_task, list_tasks
 ROOT = Path(__file__).resolve().parent.parent
 BEFORE = "2bd5b57"  #: the last commit before the architecture refactor
 NOW = "HEAD"
+#: the config classes a task's own one derives from, and the files that define them (at either revision)
+LIBRARY_CONFIGS = ("TaskConfig", "ArmTaskConfig", "IEArmConfig")
+LIBRARY_SOURCES = ("pcaif/config.py", "models/_common.py", "models/_ie.py")
 
 
 class GitPath:
@@ -101,29 +112,60 @@ def yaml_keys(task: str, rev: str) -> dict[str, list[str]] | None:
     return {"presets": leaf_keys(merged_presets), "yaml": leaf_keys(own)}
 
 
+def _config_classes(source: str) -> list[ast.ClassDef]:
+    """The classes of ``source`` whose name ends in ``Config``."""
+    return [n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.ClassDef) and n.name.endswith("Config")]
+
+
+def _field_names(cls: ast.ClassDef) -> list[str]:
+    """The dataclass fields ``cls`` declares with a default (``name: type = value``)."""
+    return [n.target.id for n in cls.body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name) and n.value]
+
+
+def class_keys(task: str, rev: str) -> list[str]:
+    """The fields ``task``'s own config classes at ``rev`` give defaults of their own, among the library config
+    classes' fields (:data:`LIBRARY_CONFIGS`)."""
+    library = set()
+    for path in LIBRARY_SOURCES:
+        source = GitPath(rev, path)
+        if source.is_file():
+            for cls in _config_classes(source.read_text()):
+                library |= set(_field_names(cls)) if cls.name in LIBRARY_CONFIGS else set()
+    keys = set()
+    for path in (f"models/{task}.py", f"models/{task}/config.py"):
+        source = GitPath(rev, path)
+        if source.is_file():
+            for cls in _config_classes(source.read_text()):
+                keys |= set(_field_names(cls)) & library if cls.name not in LIBRARY_CONFIGS else set()
+    return sorted(keys)
+
+
 def count(task: str, before: str, now: str) -> dict:
     """One task's row: the settings it names at ``before`` (its YAML) and at ``now`` (defaults ← presets ← YAML)."""
     old, new = yaml_keys(task, before), yaml_keys(task, now)
     defaults = leaf_keys(nest(get_task(task).defaults()))
-    keys_now = sorted({*defaults, *(new["presets"] + new["yaml"] if new else [])})
-    keys_before = None if old is None else sorted({*old["presets"], *old["yaml"]})
+    classes_before, classes_now = class_keys(task, before), class_keys(task, now)
+    keys_now = sorted({*defaults, *classes_now, *(new["presets"] + new["yaml"] if new else [])})
+    keys_before = None if old is None else sorted({*old["presets"], *old["yaml"], *classes_before})
     return {
         "task": task,
         "before": None if keys_before is None else len(keys_before),
+        "before_from_class": len(classes_before),
         "now": len(keys_now),
         "now_from_presets": 0 if new is None else len(new["presets"]),
         "now_from_yaml": 0 if new is None else len(new["yaml"]),
         "now_from_defaults": len(defaults),
+        "now_from_class": len(classes_now),
         "keys_before": keys_before,
         "keys_now": keys_now,
     }
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| task | before | now (presets / yaml / defaults()) | keys now |", "| --- | --- | --- | --- |"]
+    lines = ["| task | before | now (presets / yaml / defaults() / class) | keys now |", "| --- | --- | --- | --- |"]
     for r in rows:
         before = "—" if r["before"] is None else r["before"]
-        parts = f"{r['now_from_presets']} / {r['now_from_yaml']} / {r['now_from_defaults']}"
+        parts = f"{r['now_from_presets']} / {r['now_from_yaml']} / {r['now_from_defaults']} / {r['now_from_class']}"
         lines.append(f"| `{r['task']}` | {before} | {r['now']} ({parts}) | {', '.join(r['keys_now'])} |")
     return "\n".join(lines)
 

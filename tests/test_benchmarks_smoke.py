@@ -64,7 +64,8 @@ def test_settings_count_writes_a_row_per_task(bench, tmp_path):
     assert {"command", "date", "rows"} <= record.keys()
     (row,) = record["rows"]
     assert row["task"] == "reach_avoid" and row["now"] == len(row["keys_now"])
-    assert row["now"] <= row["now_from_presets"] + row["now_from_yaml"] + row["now_from_defaults"]
+    assert row["now"] <= row["now_from_presets"] + row["now_from_yaml"] + row["now_from_defaults"] + row["now_from_class"]
+    assert row["before_from_class"] >= 5  # 2bd5b57's ReachAvoidConfig set length_unit, substeps, pi_extrinsic, plan_* there
     assert "task" not in row["keys_now"] and "presets" not in row["keys_now"]
     tree = to_dict(resolve_config("reach_avoid"))
     for key in row["keys_now"]:  # every counted setting is a key of the task's config tree
