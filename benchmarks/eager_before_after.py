@@ -3,8 +3,10 @@
 Each revision is unpacked with ``git archive`` into a temporary folder; each of ``--rounds`` rounds runs one fresh
 process per revision in turn (interleaved, so that a change of a shared machine's load hits both alike), which
 builds every row of :data:`bench_cycle.ROWS` asked for at batch 1, eagerly, and times it as
-``bench_cycle.time_round`` does (``update_ms``, ``step_ms``, ``cycle_ms``; one thread). Each figure is the median
-over the rounds; ``ratio`` is the base's over the head's.
+``bench_cycle.time_round`` does (``update_ms``, ``step_ms``, ``cycle_ms``; one thread), by the wall clock and by
+the timing thread's CPU time (``*_cpu_ms``: on a shared machine the wall clock also counts the time the process
+waits for a core, the CPU time does not). Each figure is the median over the rounds; ``ratio`` is the base's over
+the head's.
 
     python benchmarks/eager_before_after.py --base 0ca53ca [--head HEAD] [--rounds 5] [--steps 200]
 
@@ -21,6 +23,7 @@ import subprocess
 import sys
 import tarfile
 import tempfile
+import time
 from pathlib import Path
 
 from _results import write_results
@@ -39,8 +42,35 @@ def child(rows: list[str], steps: int) -> None:
     out = {}
     for name in rows:
         agent, plant, _ = bc.build(bc.ROWS[name], 1, False)
-        out[name] = bc.time_round(agent, plant, steps, bc.has_parts(agent))
+        out[name] = time_round(bc, agent, plant, steps)
     print(json.dumps(out))
+
+
+def time_round(bc, agent, plant, steps: int) -> dict[str, float]:
+    """``bench_cycle.time_round``'s figures, each by the wall clock (``<part>_ms``) and the thread's CPU time (``<part>_cpu_ms``)."""
+    from pcaif import rollout
+
+    out = {}
+    if bc.has_parts(agent):
+        obs = plant.last_observation
+        inputs, _ = agent.sensors.read(obs)
+        beliefs, action = agent.beliefs(), agent.action
+        out |= _timed("update", lambda: agent.update(inputs, beliefs, action), steps, bc.WARMUP_STEPS)
+        out |= _timed("step", lambda: agent.step(obs), steps, bc.WARMUP_STEPS)
+    rollout(agent, plant, bc.WARMUP_STEPS, progress=False, reset=False)
+    cpu = time.thread_time()
+    out["cycle_ms"] = rollout(agent, plant, steps, progress=False, reset=False).ms_per_step
+    out["cycle_cpu_ms"] = 1000 * (time.thread_time() - cpu) / steps
+    return out
+
+
+def _timed(part: str, call, n: int, warmup: int) -> dict[str, float]:
+    for _ in range(warmup):
+        call()
+    wall, cpu = time.perf_counter(), time.thread_time()
+    for _ in range(n):
+        call()
+    return {f"{part}_ms": 1000 * (time.perf_counter() - wall) / n, f"{part}_cpu_ms": 1000 * (time.thread_time() - cpu) / n}
 
 
 def unpack(rev: str, folder: Path) -> str:
@@ -89,6 +119,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 times[which].append(run_child(trees[which], rows, args.steps))
     out = []
     print(f"base {commits['base'][:10]}, head {commits['head'][:10]}: medians of {args.rounds} interleaved rounds, one thread")
+    print("(*_cpu_ms: the timing thread's CPU time; the wall clock also counts waiting for a core)")
     for name in rows:
         record = {"row": name}
         for key in times["base"][0][name]:
