@@ -343,7 +343,11 @@ TASK_CASES = [
 
 
 #: tasks whose update cannot be traced, and why: they run eagerly after one warning
-FALLS_BACK = {"reacher": "integrator 'implicit' cannot be traced"}
+FALLS_BACK = {
+    "reacher": "integrator 'implicit' cannot be traced",
+    "circular_motion": "integrator 'exponential' cannot be traced",
+    "linear_motion": "integrator 'exponential' cannot be traced",
+}
 
 
 def task_trajectories(task: str, mode: str, steps: int = 4) -> tuple[dict, list[str]]:

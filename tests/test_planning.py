@@ -194,17 +194,20 @@ def test_halving_the_restarts_keeps_the_path_the_full_descent_chooses():
         assert_close(getattr(plan, field), getattr(full, field), EXACT)
 
 
-def test_keep_best_takes_the_lowest_energies_of_each_element():
-    """Against a sort written here: per batch element (column), the rows of its ``kept`` lowest energies, stored
-    restart-major (row ``r · B + b``), NaN ranked last."""
+def test_keep_best_takes_the_selected_restart_then_the_lowest_energies():
+    """Against a sort written here: per batch element (column), the row :meth:`select` would choose (the lowest
+    energy without contact), then the rows of the lowest energies (NaN last), stored restart-major (``r · B + b``)."""
     energy = torch.tensor([[3.0, 0.5], [1.0, float("nan")], [2.0, 0.1], [0.0, 0.7]])  # (R = 4, B = 2)
-    rows = PosturePlanner.keep_best(energy, 2).tolist()
-    expected = []
-    for rank in range(2):
-        for b in range(2):
-            column = [(float("inf") if math.isnan(e) else e, r) for r, e in enumerate(energy[:, b].tolist())]
-            expected.append(sorted(column)[rank][1] * 2 + b)
-    assert rows == expected == [3 * 2 + 0, 2 * 2 + 1, 1 * 2 + 0, 0 * 2 + 1]
+    contact = torch.tensor([[False, False], [False, False], [False, True], [True, False]])
+    rows = PosturePlanner.keep_best(energy, contact, 3).tolist()
+    expected = [[], []]
+    for b in range(2):
+        clear = [(e, r) for r, e in enumerate(energy[:, b].tolist()) if not contact[r, b]]
+        chosen = min(clear, key=lambda er: math.inf if math.isnan(er[0]) else er[0])[1]
+        others = sorted((math.inf if math.isnan(e) else e, r) for r, e in enumerate(energy[:, b].tolist()) if r != chosen)
+        expected[b] = [chosen] + [r for _, r in others]
+    assert rows == [expected[b][rank] * 2 + b for rank in range(3) for b in range(2)]
+    assert rows == [1 * 2 + 0, 0 * 2 + 1, 3 * 2 + 0, 2 * 2 + 1, 2 * 2 + 0, 3 * 2 + 1]
 
 
 def test_segments_equal_the_repeated_transforms_on_a_tree_with_a_moved_base():

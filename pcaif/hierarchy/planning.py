@@ -20,9 +20,10 @@ obstacle's edge at ``samples`` postures interpolated along each step (a contact,
 ``w_o``; a pass narrower than the margin ``m`` the smaller ``w_m``), and a penalty on steps longer than ``δ``, without which the descent can jump through an
 obstacle between two checked postures. Each Adam step is followed by a projection into the joint
 limits. The path descent halves its restarts as it goes (successive halving: each batch element keeps the
-better half by energy after 1/10, 1/5, 1/3 and 1/2 of the steps), since the restart that ends best leads
+better half after 1/10, 1/5, 1/3 and 1/2 of the steps), since the restart that ends best leads
 early; the kept ones descend exactly as they would have with every restart. The path is then checked four
-times as finely, and the best of each batch element is the one without contact, then with the smallest energy.
+times as finely, and the best of each batch element is the one without contact, then with the smallest energy
+(the halving keeps that one and the lowest energies).
 
 :class:`PosturePath` is the dynamics of the intrinsic unit that follows it: its velocity prior moves
 the believed angles along the path at a given speed and pulls them back onto it.
@@ -181,23 +182,42 @@ class PosturePlanner:
         end = self.segments(path[:, -1])[1][:, self.link]
         dense = self.dense(path, samples or self.samples)
         steps = (path[:, 1:] - path[:, :-1]).norm(dim=-1)  # (N, K)
-        clearance = self.clearance(dense, obstacles)  # (N, P, L, O)
+        with torch.no_grad():
+            clearance = self.clearance(dense, obstacles)  # (N, P, L, O)
         return {
             "goal": (end - target).square().sum(-1),
             "action": (points - 1) * steps.square().sum(-1),
             "long_steps": torch.relu(steps - self.max_step).square().sum(-1),
-            "contact": torch.relu(-clearance).square().sum((1, 2, 3)),
-            "narrow": torch.relu(self.margin - clearance).square().sum((1, 2, 3)),
+            **self.obstacle_terms(dense, obstacles, clearance),
             "clearance": clearance.amin((1, 2, 3)),
+        }
+
+    def obstacle_terms(self, dense: torch.Tensor, obstacles: torch.Tensor, clearance: torch.Tensor) -> dict[str, torch.Tensor]:
+        """``contact`` and ``narrow`` ``(N,)`` of postures ``dense (N, P, L)``, given their ``clearance (N, P, L, O)``
+        computed without a graph. Both are 0, with a zero gradient, at a posture whose every link is at least
+        ``margin`` from every obstacle, so only the other postures are computed again with their graph (a path
+        passes near an obstacle at a few of its postures)."""
+        near = (clearance < self.margin).flatten(2).any(-1)  # (N, P)
+        rows, points = near.nonzero(as_tuple=True)
+        close = self.clearance(dense[rows, points].unsqueeze(1), obstacles[rows])  # (M, 1, L, O)
+        zeros = dense.new_zeros(dense.shape[0])
+        return {
+            "contact": zeros.index_add(0, rows, torch.relu(-close).square().sum((1, 2, 3))),
+            "narrow": zeros.index_add(0, rows, torch.relu(self.margin - close).square().sum((1, 2, 3))),
         }
 
     def clearance(self, postures: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
         """``(N, P, L, O)``: distance from each link of ``postures (N, P, L)`` (the segment from its parent's
         end, or the base, to its end) to the edge of each obstacle ``(N, O, 2)``; negative inside it."""
         starts, ends = self.segments(postures)  # (N, P, L, 2) each
-        point = obstacles[:, None, None]  # (N, 1, 1, O, 2)
-        _, closest = closest_points_on_segments(starts.unsqueeze(-2), ends.unsqueeze(-2), point)  # (N, P, L, O, 2)
-        dist = (closest - point).square().sum(-1).clamp_min(1e-12).sqrt()  # a norm with a gradient at 0
+        # the closest point start + t (end − start) of each segment, t in [0, 1], written per coordinate: sums over
+        # a last axis of 2 cost more than the products (this is most of a plan's time)
+        (ax, ay), (bx, by) = starts.unsqueeze(-1).unbind(-2), ends.unsqueeze(-1).unbind(-2)  # (N, P, L, 1) each
+        dx, dy = bx - ax, by - ay
+        qx, qy = obstacles[:, None, None, :, 0] - ax, obstacles[:, None, None, :, 1] - ay  # (N, P, L, O): point − start
+        t = ((qx * dx + qy * dy) / (dx * dx + dy * dy).clamp_min(1e-12)).clamp(0, 1)
+        ex, ey = qx - t * dx, qy - t * dy  # point − closest
+        dist = (ex * ex + ey * ey).clamp_min(1e-12).sqrt()  # a norm with a gradient at 0
         return dist - self.radii.to(dist)
 
     def segments(self, postures: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -278,11 +298,15 @@ class PosturePlanner:
         return out + [(range(begin, self.iters), kept)]
 
     @staticmethod
-    def keep_best(energy: torch.Tensor, kept: int) -> torch.Tensor:
-        """Rows of the ``kept`` lowest energies of each batch element, for ``energy`` ``(R, B)`` stored restart-major
-        (row ``r · B + b``): ``(kept · B,)``, again restart-major, each element's in increasing energy (a NaN last)."""
+    def keep_best(energy: torch.Tensor, contact: torch.Tensor, kept: int) -> torch.Tensor:
+        """Rows of the ``kept`` restarts of each batch element to descend further, for ``energy`` and ``contact``
+        ``(R, B)`` stored restart-major (row ``r · B + b``): the one :meth:`select` would choose now, then the
+        lowest energies (a NaN last). ``(kept · B,)``, again restart-major. A path that crosses an obstacle early
+        may lead by energy and leave it later, so contact ranks only the first."""
         restarts, batch = energy.shape
-        order = torch.nan_to_num(energy, nan=float("inf")).argsort(dim=0, stable=True)[:kept]  # (kept, B)
+        finite = torch.nan_to_num(energy, nan=float("inf"))
+        chosen = PosturePlanner.select(finite, contact)  # (B,)
+        order = finite.scatter(0, chosen[None], float("-inf")).argsort(dim=0, stable=True)[:kept]  # (kept, B)
         return (order * batch + torch.arange(batch, device=energy.device)).flatten()
 
     def _descend_paths(self, start, target, obstacles, progress) -> tuple[torch.Tensor, ...]:
@@ -310,7 +334,8 @@ class PosturePlanner:
             moments = self.descend(free, energy, progress, steps, moments)
             if kept < fixed.shape[0] // batch:
                 with torch.no_grad():
-                    rows = self.keep_best(energy(free).view(-1, batch), kept)
+                    terms = self.terms(torch.cat([fixed, free], 1), targets, obs)
+                    rows = self.keep_best(self.energy(terms).view(-1, batch), (terms["clearance"] <= 0).view(-1, batch), kept)
                 free = free.detach()[rows].requires_grad_(True)
                 moments = tuple(m[rows] for m in moments)
                 fixed, targets, obs = fixed[rows], targets[rows], obs[rows]
