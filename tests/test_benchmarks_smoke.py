@@ -1,4 +1,5 @@
-"""Smoke runs of ``benchmarks/soak.py``, ``benchmarks/settings_count.py`` and ``benchmarks/run_times.py`` with tiny arguments, into a temporary folder."""
+"""Smoke runs of ``benchmarks/soak.py``, ``benchmarks/settings_count.py``, ``benchmarks/run_times.py`` and
+``benchmarks/ie_defaults.py`` with tiny arguments, into a temporary folder."""
 
 from __future__ import annotations
 
@@ -46,6 +47,16 @@ def test_soak_reports_the_step_a_run_diverged_at(bench):
     assert row["status"] == "diverged" and 0 < row["failed_step"] < 200
     assert row["belief_end_step"] == row["failed_step"] - 1
     assert f"step {row['failed_step']}" in row["error"]
+
+
+def test_ie_defaults_runs_each_variant_and_merges_by_task_seed_variant(bench, tmp_path):
+    ie = bench("ie_defaults")
+    ie.main(["--tasks", "deep_reach", "--seeds", "0", "--steps", "3"])
+    ie.main(["--tasks", "deep_reach", "--seeds", "1", "--variants", "now", "--steps", "3", "--merge"])
+    rows = json.loads((tmp_path / "ie_defaults.json").read_text())["rows"]
+    assert [(r["seed"], r["variant"]) for r in rows] == [(0, "before"), (0, "now"), (1, "now")]
+    assert rows[0]["substeps"] == 1 and rows[1]["substeps"] >= 1  # before: as given; now: the curvature's
+    assert all(r["command"].startswith("python benchmarks/ie_defaults.py") for r in rows)
 
 
 def test_leaf_keys_are_dotted_and_lists_are_values(bench):
