@@ -292,10 +292,11 @@ def test_implicit_and_euler_reach_the_same_energy_minimum():
     assert_close(finals["exponential"], finals["euler"], EXACT)
 
 
-def test_implicit_batch_equals_loop():
+@pytest.mark.parametrize("method", ["implicit", "exponential"])
+def test_implicit_batch_equals_loop(method):
     batch = 3
     agent, plant = ie_pair(batch, targets={"ball": (-1, [[1.2, 1.5], [0.3, 2.0], [-1.0, 1.4]])})
-    agent.integrator = get_integrator("implicit")
+    agent.integrator = get_integrator(method)
     inputs, _ = agent.sensors.read(plant.reset(0))
     gen = torch.Generator().manual_seed(9)
     beliefs = {
@@ -305,7 +306,7 @@ def test_implicit_batch_equals_loop():
     action = 0.1 * randn(gen, *agent.action.shape)
     together = agent.update(inputs, beliefs, action)
     single, _ = ie_pair(1)
-    single.integrator = get_integrator("implicit")
+    single.integrator = get_integrator(method)
     for b in range(batch):
         one = single.update(
             {u: {k: t[b : b + 1] for k, t in d.items()} for u, d in inputs.items()},
