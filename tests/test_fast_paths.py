@@ -22,6 +22,7 @@ import pytest
 import torch
 
 import pcaif.core._jvp as jvp_module
+import pcaif.hierarchy.ie as ie_module
 from pcaif import rollout
 from pcaif.hierarchy import PlanarIE
 from pcaif.hierarchy.tools import rototranslate, rototranslate_jvp
@@ -72,12 +73,13 @@ def test_planar_ie_jvp_equals_forward_mode_ad(task, weights):
         params = [p for p in ie.parameters()]
         return pred, motion, torch.autograd.grad(scalar, leaves + params)
 
-    closed = outputs_and_grads(lambda fn, p, t: fn.jvp(p, t))
     general = outputs_and_grads(_general_jvp)
-    assert_close(closed[0], general[0], FAST_PATH)
-    assert_close(closed[1], general[1], FAST_PATH)
-    for a, b in zip(closed[2], general[2], strict=True):
-        assert_close(a, b, FAST_PATH)
+    stacked = lambda fn, p, t: fn.path_jvp(torch.stack([p[0], t[0]]), torch.stack([p[1], t[1]])).unbind(0)  # noqa: E731
+    for closed in (outputs_and_grads(lambda fn, p, t: fn.jvp(p, t)), outputs_and_grads(stacked)):
+        assert_close(closed[0], general[0], FAST_PATH)
+        assert_close(closed[1], general[1], FAST_PATH)
+        for a, b in zip(closed[2], general[2], strict=True):
+            assert_close(a, b, FAST_PATH)
 
 
 def test_rototranslate_jvp_equals_finite_differences():
@@ -114,6 +116,7 @@ def _updates(agent, plant, monkeypatch):
     with monkeypatch.context() as patch:
         for module in users:
             patch.setattr(module, "jvp", _general_jvp)
+        patch.setattr(ie_module, "has_closed_form", lambda fn: False)  # IELink's stacked PlanarIE.path_jvp too
         patch.setattr(type(agent), "free_energy", _per_term_free_energy)
         general = agent.update(inputs, beliefs, action)
     return fast, general
@@ -290,3 +293,15 @@ def test_finite_flags_equal_isfinite_of_every_tensor(bad):
             (given, new)[which][-1][1] = bad
         expected = [all(bool(torch.isfinite(t).all()) for t in tensors) for tensors in (given, new)]
         assert finite_flags(given, new).tolist() == expected
+
+
+@pytest.mark.parametrize("k", [0, 1, 2, 3, 4])
+def test_shift_by_moves_every_order_up(k):
+    """``Dᵏ`` against its definition, order by order: order ``j`` of ``Dᵏ μ̃`` is ``μ⁽ʲ⁺ᵏ⁾``, zero past the last."""
+    from pcaif.core.generalized import shift, shift_by
+
+    mu = torch.randn(2, 3, 4, 2, generator=torch.Generator().manual_seed(8))
+    expected = torch.stack([mu[:, j + k] if j + k < 3 else torch.zeros_like(mu[:, 0]) for j in range(3)], dim=1)
+    assert torch.equal(shift_by(mu, k), expected)
+    if k == 1:
+        assert torch.equal(shift(mu), expected)

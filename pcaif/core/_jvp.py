@@ -19,7 +19,7 @@ from collections.abc import Callable
 
 import torch
 
-__all__ = ["JIT_SCRIPT_DEPRECATED", "jvp", "load_jvp_decompositions"]
+__all__ = ["JIT_SCRIPT_DEPRECATED", "has_closed_form", "jvp", "load_jvp_decompositions"]
 
 #: the message torch's ``torch.jit.script`` and ``torch.jit.script_method`` warn with (a regex for ``warnings``)
 JIT_SCRIPT_DEPRECATED = r"`torch\.jit\.script(_method)?` is deprecated"
@@ -45,6 +45,11 @@ def jvp(fn: Callable, primals: tuple, tangents: tuple) -> tuple:
     method it calls), so its instances get ``torch.func.jvp`` unless the subclass declares the closed form
     again (``jvp = Parent.jvp``, after checking that it still holds).
     """
-    if callable(type(fn).__dict__.get("jvp")):
+    if has_closed_form(fn):
         return fn.jvp(primals, tangents)
     return torch.func.jvp(fn, primals, tangents)
+
+
+def has_closed_form(fn: Callable) -> bool:
+    """Whether ``fn``'s own class declares a closed-form ``jvp`` (see :func:`jvp`: it is not inherited)."""
+    return callable(type(fn).__dict__.get("jvp"))

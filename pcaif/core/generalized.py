@@ -16,7 +16,7 @@ def shift(mu: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(B, K, *S)`` with every order moved up by one and the last order zero-filled.
     """
-    return torch.cat([mu[:, 1:], torch.zeros_like(mu[:, :1])], dim=1)
+    return shift_by(mu, 1)
 
 
 def shift_by(mu: torch.Tensor, k: int) -> torch.Tensor:
@@ -25,4 +25,4 @@ def shift_by(mu: torch.Tensor, k: int) -> torch.Tensor:
         return mu
     if k >= mu.shape[1]:
         return torch.zeros_like(mu)
-    return torch.cat([mu[:, k:], torch.zeros_like(mu[:, :k])], dim=1)
+    return torch.nn.functional.pad(mu[:, k:], (0, 0) * (mu.dim() - 2) + (0, k))  # k zero orders after the last

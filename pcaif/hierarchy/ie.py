@@ -30,7 +30,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from ..core._jvp import jvp
+from ..core._jvp import has_closed_form, jvp
 from ..core.precision import Precision
 from ..core.unit import Prior, Unit
 from ..kinematics.tree import BodySpec
@@ -135,12 +135,9 @@ class PlanarIE(nn.Module):
             ``(prediction, motion)``, both ``(B, E, L, 4)``.
         """
         (angles, x_e), (d_angles, d_x_e) = primals, tangents
-        base = torch.stack([self.base, torch.zeros_like(self.base)]).to(x_e)  # the base frame does not move
-        base = base.view(2, *(1,) * (x_e.dim() - 1), EXTRINSIC_DIM).expand(2, *x_e.shape[:-2], 1, EXTRINSIC_DIM)
-        both = torch.cat([base, torch.stack([x_e, d_x_e])], dim=-2).index_select(-2, self.parent_index)  # (2, …, L, 4)
         if self.weights is None:
-            return _rototranslate_both(angles, d_angles, self.lengths.to(angles), both)
-        parents, d_parents = both.unbind(0)
+            return self.path_jvp(torch.stack([angles, d_angles]), torch.stack([x_e, d_x_e])).unbind(0)
+        parents, d_parents = self._parents_path(torch.stack([x_e, d_x_e])).unbind(0)
         weights = self.weights.to(angles)
         features = angle_features(angles)
         d_features = torch.stack([torch.zeros_like(angles), -features[..., 2], features[..., 1]], dim=-1) * d_angles[..., None]
@@ -148,6 +145,22 @@ class PlanarIE(nn.Module):
             "...lk,lkij,...lj->...li", d_features, weights, parents
         )
         return self.transform(angles, parents), motion
+
+    def path_jvp(self, angles: torch.Tensor, x_e: torch.Tensor) -> torch.Tensor:
+        """:meth:`jvp` with each primal and its tangent stacked on a leading axis, as paths of two orders:
+        ``angles (2, …, L)``, ``x_e (2, …, L, 4)`` → ``[forward(angles[0], x_e[0]), its motion]`` ``(2, …, L, 4)``.
+
+        The form :class:`IELink` takes, one op a step for both orders (:func:`_rototranslate_path`).
+        """
+        if self.weights is not None:
+            return torch.stack(self.jvp((angles[0], x_e[0]), (angles[1], x_e[1])))
+        return _rototranslate_path(angles, self.lengths.to(angles), self._parents_path(x_e))
+
+    def _parents_path(self, x_e: torch.Tensor) -> torch.Tensor:
+        """The parents' frames and their motion ``(2, …, L, 4)`` of ``x_e (2, …, L, 4)``; the base frame does not move."""
+        base = torch.stack([self.base, torch.zeros_like(self.base)]).to(x_e)
+        base = base.view(2, *(1,) * (x_e.dim() - 2), EXTRINSIC_DIM).expand(*x_e.shape[:-2], 1, EXTRINSIC_DIM)
+        return torch.cat([base, x_e], dim=-2).index_select(-2, self.parent_index)
 
     def chain_from_angles(self, angles: torch.Tensor) -> torch.Tensor:
         """Consistent extrinsic states for given angles (forward kinematics by repeated transforms): ``(…, L, 4)``."""
@@ -162,23 +175,22 @@ def angle_features(angles: torch.Tensor) -> torch.Tensor:
     return torch.stack([torch.ones_like(angles), torch.cos(angles), torch.sin(angles)], dim=-1)
 
 
-def _rototranslate_both(angles: torch.Tensor, d_angles: torch.Tensor, lengths: torch.Tensor, both: torch.Tensor):
-    """:func:`~pcaif.hierarchy.tools.rototranslate_jvp` with constant lengths, the parents' frames and their motion
-    stacked as ``both (2, …, L, 4)``, so that one op a step serves both.
+def _rototranslate_path(angles: torch.Tensor, lengths: torch.Tensor, parents: torch.Tensor) -> torch.Tensor:
+    """:func:`~pcaif.hierarchy.tools.rototranslate_jvp` with constant lengths, on paths of two orders: ``angles
+    (2, …, L)`` (``[θ, θ']``) and the parents' frames ``parents (2, …, L, 4)`` (``[x_parent, x_parent']``) →
+    ``[T(θ, l)ᵀ x_parent, its derivative]`` ``(2, …, L, 4)``.
 
     With ``J`` the turn by 90° (``J R(θ) = R(θ) J``), ``o = R(θ) o_parent`` and ``o' = R(θ) (o_parent' + θ' J o_parent)``:
     ``R(θ)`` applied once to the stacked ``[o_parent, o_parent' + θ' J o_parent]``, then ``[p + l o, o]`` and
     ``[p' + l o', o']`` in one op each.
-
-    Returns:
-        ``(T(θ, l)ᵀ x_parent, its derivative)``, both ``(…, L, 4)``.
     """
-    positions, orientations = both[..., :2], both[..., 2:]
+    theta, d_theta = angles.unbind(0)
+    positions, orientations = parents[..., :2], parents[..., 2:]
     sign = orientations.new_tensor([-1.0, 1.0])  # J (x, y) = (−y, x) = flip(x, y) · (−1, 1)
     o_parent, d_o_parent = orientations.unbind(0)
-    turned = torch.stack([o_parent, d_o_parent + d_angles[..., None] * (o_parent.flip(-1) * sign)])
-    rotated = torch.cos(angles)[..., None] * turned + torch.sin(angles)[..., None] * (turned.flip(-1) * sign)  # R(θ)
-    return torch.cat([positions + lengths[..., None] * rotated, rotated], dim=-1).unbind(0)
+    turned = torch.stack([o_parent, d_o_parent + d_theta[..., None] * (o_parent.flip(-1) * sign)])
+    rotated = torch.cos(theta)[..., None] * turned + torch.sin(theta)[..., None] * (turned.flip(-1) * sign)  # R(θ)
+    return torch.cat([positions + lengths[..., None] * rotated, rotated], dim=-1)
 
 
 def rototranslation_weights(lengths: torch.Tensor) -> torch.Tensor:
@@ -216,8 +228,10 @@ class IELink(nn.Module):
         mu_i, mu_e = beliefs[self.intrinsic][0], beliefs[self.extrinsic][0]
         if self.orders == 1:
             return self.ie(mu_i[:, 0], mu_e[:, 0])
+        if has_closed_form(self.ie):  # PlanarIE.path_jvp: the orders stay stacked
+            return self.ie.path_jvp(mu_i[:, :2].movedim(1, 0), mu_e[:, :2].movedim(1, 0)).movedim(0, 1)  # (B, 2, E, L, 4)
         (angles, d_angles), (frames, d_frames) = mu_i[:, :2].unbind(1), mu_e[:, :2].unbind(1)
-        pred, motion = jvp(self.ie, (angles, frames), (d_angles, d_frames))  # PlanarIE.jvp
+        pred, motion = jvp(self.ie, (angles, frames), (d_angles, d_frames))
         return torch.stack([pred, motion], dim=1)  # (B, 2, E, L, 4)
 
 
