@@ -2,9 +2,11 @@
 
     python benchmarks/hybrid_seeds.py            # both tasks, both seed sets (about 5 minutes on 2 cores)
     python benchmarks/hybrid_seeds.py --tasks tool_use --lags   # and tool_use's lag stage by stage (stage_lags)
+    python benchmarks/hybrid_seeds.py --tasks tool_use --lags --first-seeds 0 --results hybrid_seeds_tuning  # 0-9 only
 
 Each task runs its ten scenes as one batch (``--set seeds=10``, from seed 0 and from seed 100), single-threaded, as
-configured; the rows are the metrics ``docs/tasks.md`` tabulates. Results: ``benchmarks/results/hybrid_seeds.json``.
+configured; the rows are the metrics ``docs/tasks.md`` tabulates. Results: ``benchmarks/results/hybrid_seeds.json``
+(``--results NAME``: ``NAME.json``, e.g. for a run on the tuning seeds alone).
 """
 
 from __future__ import annotations
@@ -78,9 +80,68 @@ def stage_lags(job, data) -> dict:
     return out
 
 
+def motion_ratio(believed, real):
+    """How much of a real motion a belief's first order holds: per scene ``Σ_t ⟨μ'_t, ẋ_t⟩ / Σ_t |ẋ_t|²`` (the
+    least-squares factor ``c`` of ``μ' ≈ c ẋ``) over the steps given, ``believed`` and ``real`` ``(T, B, …, D)`` → ``(B,)``."""
+    dims = tuple(range(2, real.dim()))
+    return (believed * real).sum(dims).sum(0) / real.square().sum(dims).sum(0)
+
+
+def stage_motion(job, data) -> dict:
+    """``tool_use``'s beliefs' motion against the plant's over the task's last steps: :func:`motion_ratio` of each
+    stage's first order (model units a unit time) against the finite difference of what it stands for (1: the belief
+    holds the whole motion; below 1, the rest is carried by a prediction error, a lag); and where the stick's heading is
+    split between the hand and the tool, the mean offsets (degrees) of the tool pathway's hand orientation from the real
+    hand's and of the ball pathway's ``θ`` from the real stick's angle to the hand."""
+    import math
+
+    import torch
+
+    from models.tool_use.model import BALL, HAND, SELF, TOOL, VIRTUAL
+    from pcaif.hierarchy.tools import ANGLE
+
+    cfg = job.cfg
+    steps, scale = min(cfg.scene.last_steps, data["info/ball"].shape[0] - 1), cfg.body.unit_length()
+    last = slice(-steps, None)
+
+    def rate(x):  # (T, B, …) plant positions → their motion in model units a unit time, the last steps
+        return (x[1:] - x[:-1])[-steps:] / (cfg.dt * scale)
+
+    def wrap(a):
+        return (a + math.pi) % (2 * math.pi) - math.pi
+
+    angles = data["info/joint_angles"]  # (T, B, L) relative joint angles
+    joints = wrap(angles[1:] - angles[:-1])[-steps:] / cfg.dt
+    hand = rate(data["info/hand"])
+    first = {unit: data[f"mu_x/{unit}"][:, :, 1] for unit in ("intrinsic", "extrinsic", "tool_extrinsic")}
+    ratios = {
+        "ball_pathway_virtual_tip": motion_ratio(
+            first["tool_extrinsic"][last, :, VIRTUAL.index(BALL), :2], rate(data["info/ball"])
+        ),
+        "ball_pathway_hand_frame": motion_ratio(first["extrinsic"][last, :, BALL, HAND, :2], hand),
+        "tool_pathway_hand_frame": motion_ratio(first["extrinsic"][last, :, TOOL, HAND, :2], hand),
+        "self_hand_frame": motion_ratio(first["extrinsic"][last, :, SELF, HAND, :2], hand),
+        "self_angles": motion_ratio(first["intrinsic"][last, :, SELF], joints),
+        "tool_pathway_angles": motion_ratio(first["intrinsic"][last, :, TOOL], joints),
+        "ball_pathway_angles": motion_ratio(first["intrinsic"][last, :, BALL], joints),
+    }
+    out = {name: [round(float(c), 2) for c in ratio] for name, ratio in ratios.items()}
+    frames, tool = data["mu_x/extrinsic"][last, :, 0], data["mu_x/tool_intrinsic"][last, :, 0]
+    real_hand = angles[last].sum(-1)  # the hand's absolute orientation (the base's is 0)
+    heading = data["info/stick_heading"][last, :, 0]  # radians
+    tool_hand = torch.atan2(frames[:, :, TOOL, HAND, 3], frames[:, :, TOOL, HAND, 2])
+
+    def degrees(x):
+        return [round(float(d), 2) for d in torch.rad2deg(wrap(x)).mean(0)]
+
+    out["tool_hand_orientation_offset_deg"] = degrees(tool_hand - real_hand)
+    out["ball_theta_offset_deg"] = degrees(tool[:, :, VIRTUAL.index(BALL), ANGLE] - (heading - real_hand))
+    return out
+
+
 def measure(task: str, seed: int, steps: int | None = None, lags: bool = False) -> dict:
     """The ten scenes from ``seed`` of ``task`` (``steps``: the task's own when ``None``): the metrics of :data:`KEYS`,
-    and with ``lags`` (``tool_use``) :func:`stage_lags`."""
+    and with ``lags`` (``tool_use``) :func:`stage_lags` and :func:`stage_motion`."""
     import torch
 
     torch.set_num_threads(1)
@@ -91,6 +152,7 @@ def measure(task: str, seed: int, steps: int | None = None, lags: bool = False) 
     row = {"task": task, "seeds": f"{seed}-{seed + 9}", **{k: metrics[k] for k in KEYS[task]}}
     if lags and task == "tool_use":
         row["stage_lags"] = stage_lags(job, data)
+        row["stage_motion"] = stage_motion(job, data)
     return row
 
 
@@ -98,11 +160,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="*", default=list(KEYS), choices=list(KEYS))
     parser.add_argument("--steps", type=int, help="steps a run (default: the task's; a smoke test's few)")
-    parser.add_argument("--lags", action="store_true", help="tool_use: also the lag of each stage (stage_lags)")
+    parser.add_argument(
+        "--lags", action="store_true", help="tool_use: also each stage's lag and motion (stage_lags, stage_motion)"
+    )
+    parser.add_argument("--first-seeds", nargs="*", type=int, default=list(FIRST_SEEDS), help="the ten scenes from each")
+    parser.add_argument("--results", default="hybrid_seeds", help="benchmarks/results/NAME.json")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    rows = [measure(task, seed, args.steps, args.lags) for task in args.tasks for seed in FIRST_SEEDS]
-    write_results("hybrid_seeds", rows, load=os.getloadavg())
+    rows = [measure(task, seed, args.steps, args.lags) for task in args.tasks for seed in args.first_seeds]
+    write_results(args.results, rows, load=os.getloadavg())
     return 0
 
 

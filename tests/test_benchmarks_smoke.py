@@ -111,3 +111,11 @@ def test_hybrid_seeds_writes_a_row_per_task_and_seed_set(bench, tmp_path):
     record = json.loads((tmp_path / "hybrid_seeds.json").read_text())
     assert [(r["task"], r["seeds"]) for r in record["rows"]] == [("pick_and_place", "0-9"), ("pick_and_place", "100-109")]
     assert all(len(r["steps_to_pick"]) == 10 for r in record["rows"])
+
+
+def test_hybrid_seeds_lags_give_every_stage_of_tool_use_per_scene(bench, tmp_path):
+    hybrid = bench("hybrid_seeds")
+    assert hybrid.main(["--tasks", "tool_use", "--steps", "3", "--lags", "--first-seeds", "0", "--results", "lags"]) == 0
+    (row,) = json.loads((tmp_path / "lags.json").read_text())["rows"]
+    assert row["seeds"] == "0-9" and len(row["stage_lags"]) == 5 and len(row["stage_motion"]) == 9
+    assert all(len(v) == 10 for v in row["stage_motion"].values())

@@ -26,3 +26,16 @@ def test_a_circle_delayed_by_k_steps_lags_by_k_and_sits_one_chord_behind(monkeyp
     assert lag.tolist() == delays
     chords = torch.tensor([2 * radius * math.sin(k * omega / 2) for k in delays], dtype=torch.float64)
     assert_close(distance, chords, CONVERGED)
+
+
+def test_motion_ratio_is_the_least_squares_factor_of_a_scaled_motion(monkeypatch):
+    """A belief whose first order is ``c ẋ + w`` with ``w`` orthogonal to ``ẋ`` at every step (``ẋ`` turned by 90°,
+    times a factor) holds the share ``c`` of the motion (``c`` = 1, 0.8, 0.35 in three scenes; float64, 1e-9)."""
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    motion_ratio = importlib.import_module("hybrid_seeds").motion_ratio
+    gen = torch.Generator().manual_seed(0)
+    real = torch.randn(300, 3, 4, 2, generator=gen, dtype=torch.float64)  # (T, B, links, 2)
+    turned = torch.stack([-real[..., 1], real[..., 0]], dim=-1) * torch.rand(300, 3, 4, 1, generator=gen, dtype=torch.float64)
+    shares = torch.tensor([1.0, 0.8, 0.35], dtype=torch.float64)
+    believed = shares.view(1, 3, 1, 1) * real + turned
+    assert_close(motion_ratio(believed, real), shares, CONVERGED)
