@@ -116,7 +116,7 @@ def _updates(agent, plant, monkeypatch):
     with monkeypatch.context() as patch:
         for module in users:
             patch.setattr(module, "jvp", _general_jvp)
-        patch.setattr(ie_module, "has_closed_form", lambda fn: False)  # IELink's stacked PlanarIE.path_jvp too
+        patch.setattr(ie_module, "has_closed_form", lambda fn, method="jvp": False)  # IELink's PlanarIE.path_jvp too
         patch.setattr(type(agent), "free_energy", _per_term_free_energy)
         general = agent.update(inputs, beliefs, action)
     return fast, general
@@ -226,6 +226,14 @@ def test_a_subclass_that_changes_forward_does_not_inherit_the_closed_form():
     assert_close(motion, 2.0 * closed[1], FAST_PATH)
     declared = jvp_module.jvp(Declared(spec).double(), (angles, x_e), (d_angles, d_x_e))
     assert_close(declared[1], closed[1], FAST_PATH)
+    # the IE link's stacked form (PlanarIE.path_jvp) is not inherited either
+    from pcaif.hierarchy import IELink
+
+    beliefs = {"i": (torch.stack([angles, d_angles], 1), None), "e": (torch.stack([x_e, d_x_e], 1), None)}
+    for ie, scale in ((plain, 1.0), (scaled, 2.0)):
+        link = IELink(ie, "i", "e", orders=2)(beliefs)  # (B, 2, E, L, 4)
+        assert_close(link[:, 0], scale * closed[0], FAST_PATH)
+        assert_close(link[:, 1], scale * closed[1], FAST_PATH)
 
 
 def _closed_form_energy(eps: torch.Tensor, value: torch.Tensor) -> torch.Tensor:

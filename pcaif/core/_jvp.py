@@ -50,6 +50,6 @@ def jvp(fn: Callable, primals: tuple, tangents: tuple) -> tuple:
     return torch.func.jvp(fn, primals, tangents)
 
 
-def has_closed_form(fn: Callable) -> bool:
-    """Whether ``fn``'s own class declares a closed-form ``jvp`` (see :func:`jvp`: it is not inherited)."""
-    return callable(type(fn).__dict__.get("jvp"))
+def has_closed_form(fn: Callable, method: str = "jvp") -> bool:
+    """Whether ``fn``'s own class declares the closed-form derivative ``method`` (see :func:`jvp`: it is not inherited)."""
+    return callable(type(fn).__dict__.get(method))

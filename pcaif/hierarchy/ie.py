@@ -150,7 +150,8 @@ class PlanarIE(nn.Module):
         """:meth:`jvp` with each primal and its tangent stacked on a leading axis, as paths of two orders:
         ``angles (2, …, L)``, ``x_e (2, …, L, 4)`` → ``[forward(angles[0], x_e[0]), its motion]`` ``(2, …, L, 4)``.
 
-        The form :class:`IELink` takes, one op a step for both orders (:func:`_rototranslate_path`).
+        The form :class:`IELink` takes, one op a step for both orders (:func:`_rototranslate_path`). Like :meth:`jvp`
+        it is not inherited: a subclass that changes ``forward`` declares it again after checking that it holds.
         """
         if self.weights is not None:
             return torch.stack(self.jvp((angles[0], x_e[0]), (angles[1], x_e[1])))
@@ -228,7 +229,7 @@ class IELink(nn.Module):
         mu_i, mu_e = beliefs[self.intrinsic][0], beliefs[self.extrinsic][0]
         if self.orders == 1:
             return self.ie(mu_i[:, 0], mu_e[:, 0])
-        if has_closed_form(self.ie):  # PlanarIE.path_jvp: the orders stay stacked
+        if has_closed_form(self.ie, "path_jvp"):  # PlanarIE.path_jvp: the orders stay stacked
             return self.ie.path_jvp(mu_i[:, :2].movedim(1, 0), mu_e[:, :2].movedim(1, 0)).movedim(0, 1)  # (B, 2, E, L, 4)
         (angles, d_angles), (frames, d_frames) = mu_i[:, :2].unbind(1), mu_e[:, :2].unbind(1)
         pred, motion = jvp(self.ie, (angles, frames), (d_angles, d_frames))
