@@ -90,7 +90,8 @@ def motion_ratio(believed, real):
 def stage_motion(job, data) -> dict:
     """``tool_use``'s beliefs' motion against the plant's over the task's last steps: :func:`motion_ratio` of each
     stage's first order (model units a unit time) against the finite difference of what it stands for (1: the belief
-    holds the whole motion; below 1, the rest is carried by a prediction error, a lag); and where the stick's heading is
+    holds the whole motion; below 1, the rest is carried by a prediction error, a lag), the ball pathway's angles against
+    their own belief's change (a potential posture, not the real arm's); and where the stick's heading is
     split between the hand and the tool, the mean offsets (degrees) of the tool pathway's hand orientation from the real
     hand's and of the ball pathway's ``θ`` from the real stick's angle to the hand."""
     import math
@@ -113,6 +114,8 @@ def stage_motion(job, data) -> dict:
     angles = data["info/joint_angles"]  # (T, B, L) relative joint angles
     joints = wrap(angles[1:] - angles[:-1])[-steps:] / cfg.dt
     hand = rate(data["info/hand"])
+    believed = data["mu_x/intrinsic"][:, :, 0]  # (T, B, E, L)
+    own = wrap(believed[1:] - believed[:-1])[-steps:] / cfg.dt
     first = {unit: data[f"mu_x/{unit}"][:, :, 1] for unit in ("intrinsic", "extrinsic", "tool_extrinsic")}
     ratios = {
         "ball_pathway_virtual_tip": motion_ratio(
@@ -123,7 +126,7 @@ def stage_motion(job, data) -> dict:
         "self_hand_frame": motion_ratio(first["extrinsic"][last, :, SELF, HAND, :2], hand),
         "self_angles": motion_ratio(first["intrinsic"][last, :, SELF], joints),
         "tool_pathway_angles": motion_ratio(first["intrinsic"][last, :, TOOL], joints),
-        "ball_pathway_angles": motion_ratio(first["intrinsic"][last, :, BALL], joints),
+        "ball_pathway_angles": motion_ratio(first["intrinsic"][last, :, BALL], own[:, :, BALL]),
     }
     out = {name: [round(float(c), 2) for c in ratio] for name, ratio in ratios.items()}
     frames, tool = data["mu_x/extrinsic"][last, :, 0], data["mu_x/tool_intrinsic"][last, :, 0]
