@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 import torch
 
@@ -18,6 +19,8 @@ from pcaif.rollout import section
 class IEArmConfig(TaskConfig, IEArmSettings):
     """The run's settings and the IE arm's (:class:`~pcaif.bodies.IEArmSettings`); the integrator's substeps
     are chosen from the curvature unless set (:func:`~pcaif.bodies.ie_integrator`)."""
+
+    chooses_substeps: ClassVar[bool] = True  #: :func:`~pcaif.bodies.build_ie_arm` resolves ``substeps`` 0
 
     integrator: IntegratorSettings = dataclasses.field(default_factory=ie_integrator)
 

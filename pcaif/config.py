@@ -52,7 +52,12 @@ class TaskConfig(Settings):
         dtype: ``float32`` or ``float64``.
         compile: use the traced and compiled update (:meth:`pcaif.Agent.compile_update`).
         integrator: ``dt`` and ``substeps`` of the agent (and ``dt`` of the plant).
+
+    A config class whose task's build chooses the substeps from the energy's curvature sets
+    :attr:`chooses_substeps` (the IE arm's); elsewhere ``integrator.substeps`` 0 is refused.
     """
+
+    chooses_substeps: typing.ClassVar[bool] = False
 
     steps: int = 300
     seed: int = 0
@@ -70,6 +75,10 @@ class TaskConfig(Settings):
 
     def check(self) -> None:
         self.require_at_least(1, "steps", "batch_size", "log_every")
+        if self.integrator.substeps == 0 and not self.chooses_substeps:
+            raise ConfigError(
+                "integrator.substeps must be an integer >= 1 (0, chosen from the curvature, is the IE arm's), got 0"
+            )
         if self.dtype not in ("float32", "float64"):
             raise ConfigError(f"dtype must be float32 or float64, got {self.dtype!r}")
         try:

@@ -178,8 +178,6 @@ def build_job(job) -> tuple[Any, Any]:
     """
     agent, plant = job.build()
     settings = job.cfg.integrator
-    if settings.substeps < 1:  # 0 is resolved by builders that choose their substeps (the IE arm's)
-        raise ConfigError(f"integrator.substeps: task '{job.name}' does not choose its substeps (0); give 1 or more")
     if hasattr(agent, "substeps"):
         agent.substeps = settings.substeps
     elif settings.substeps != 1:

@@ -90,8 +90,7 @@ def test_a_task_records_the_substeps_it_took_and_the_runner_runs_them():
 
 
 def test_substeps_zero_is_refused_where_nothing_chooses_them():
-    job = get_task("reach")(resolve_config("reach", {"integrator.substeps": 0}))
-    with pytest.raises(ConfigError, match="integrator.substeps"):
-        build_job(job)
+    with pytest.raises(ConfigError, match="integrator.substeps must be an integer >= 1"):
+        resolve_config("reach", {"integrator.substeps": 0})
     with pytest.raises(ConfigError, match="substeps must be an integer >= 0"):
         IntegratorSettings(substeps=-1).validate()
