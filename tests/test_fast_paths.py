@@ -313,3 +313,22 @@ def test_shift_by_moves_every_order_up(k):
     assert torch.equal(shift_by(mu, k), expected)
     if k == 1:
         assert torch.equal(shift(mu), expected)
+
+
+def test_intentions_equal_the_sum_of_their_attractors():
+    """``Intentions.forward`` (matrix products) against its definition ``Σₘ vₘ (iₘ(x) − x)`` written with the
+    attractors ``iₘ(x) − x`` (``eq:intention_dyn``), values and gradients (state, causes, learnable ``Wₘ``, ``bₘ``)."""
+    from pcaif import Intentions
+
+    g = torch.Generator().manual_seed(9)
+    intentions = Intentions(torch.randn(3, 6, 6, generator=g), torch.randn(3, 6, generator=g), learnable=True)
+    x = torch.randn(4, 2, 3, generator=g).requires_grad_()  # (B, *S), n = 6
+    v = torch.randn(4, 2, 3, generator=g).requires_grad_()  # (B, Kv, M)
+    weights_out = torch.randn(4, 2, 3, generator=g)
+    wrt = [x, v, *intentions.parameters()]
+    fast = intentions(x, v)
+    expected = (v[:, 0, :, None, None] * intentions.attractors(x)).sum(1)  # Σₘ vₘ (iₘ(x) − x), (B, *S)
+    assert_close(fast, expected, FAST_PATH)
+    grads = torch.autograd.grad((weights_out * fast).sum(), wrt)
+    for a, b in zip(grads, torch.autograd.grad((weights_out * expected).sum(), wrt), strict=True):
+        assert_close(a, b, FAST_PATH)

@@ -52,8 +52,11 @@ class Intentions(nn.Module):
         gains = v[:, 0]  # (B, M)
         if gains.shape[1:] != (self.count,):
             raise ValueError(f"intentions: causes of shape {tuple(v.shape)}, expected (B, Kv, {self.count})")
-        e = self.attractors(x).flatten(2)  # (B, M, n)
-        return torch.einsum("bm,bmn->bn", gains, e).reshape(x.shape)
+        # Σₘ vₘ (Wₘ x + bₘ − x) with matrix products: a handful of tensor ops, where the einsums of attractors() are dozens
+        flat = x.flatten(1)  # (B, n)
+        states = (flat @ self.weights.flatten(0, 1).T).view(x.shape[0], self.count, -1)  # (B, M, n): Wₘ x
+        mixed = torch.bmm(gains.unsqueeze(1), states).squeeze(1) + gains @ self.biases  # Σₘ vₘ (Wₘ x + bₘ)
+        return (mixed - gains.sum(1, keepdim=True) * flat).reshape(x.shape)
 
 
 class Attractor(nn.Module):
