@@ -7,13 +7,17 @@ The scene is the one the task's build hands its planner (the agent is not built 
 ``pcaif/hierarchy/planning.py`` is read with ``git show`` and loaded beside the current module; both plan
 the same scene with the same settings, in turn (base first in odd rounds), on one thread. Each row: the
 seconds a plan took, and the chosen paths' smallest clearance, largest reach error and their energies, so
-that the two can be seen to give the same plan. Rows go to ``results/planner_before_after.json``.
+that the two can be seen to give the same plan. ``--no-prune`` makes a current planner descend every restart
+to the end (``PosturePlanner(prune=False)``), the algorithm of a base from before the halving of the restarts;
+with the halving, the plan is the same only where the full descent's choice survives it. Rows go to
+``results/planner_before_after.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import inspect
 import json
 import subprocess
 import sys
@@ -68,10 +72,13 @@ def scene(task: str, overrides: dict):
     return captured["call"]
 
 
-def plan_with(module, planner, start, target, obstacles) -> dict:
-    """Plan the scene with ``module``'s planner of ``planner``'s settings; the time and the plan's figures."""
+def plan_with(module, planner, start, target, obstacles, prune: bool = True) -> dict:
+    """Plan the scene with ``module``'s planner of ``planner``'s settings (and ``prune`` where the module's planner
+    takes it); the time and the plan's figures."""
     kept = ("waypoints", "samples", "restarts", "iters", "seed", "lr", "spread", "max_step")
     settings = {k: getattr(planner, k) for k in kept}
+    if "prune" in inspect.signature(module.PosturePlanner).parameters:
+        settings["prune"] = prune
     lower, upper = planner.limits if planner.limits is not None else (None, None)
     other = module.PosturePlanner(planner.ie, planner.link, planner.radii.tolist(), planner.margin, lower, upper, **settings)
     started = time.perf_counter()
@@ -91,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", default="reach_avoid")
     parser.add_argument("--set", nargs="*", default=[], help="key=value overrides of the task's config")
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--no-prune", action="store_true", help="the current planner descends every restart to the end")
     parser.add_argument("--note", default="", help="what else ran on the machine, kept with the figures")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
@@ -105,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     with showing(False):
         for r in range(args.rounds):
             for name in ("base", "current") if r % 2 == 0 else ("current", "base"):
-                rows.append({"task": args.task, "revision": name, "round": r, **plan_with(modules[name], *call)})
+                row = {"task": args.task, "revision": name, "round": r}
+                rows.append(row | plan_with(modules[name], *call, prune=not args.no_prune))
                 print(json.dumps(rows[-1]), flush=True)
     write_results("planner_before_after", rows, base=args.base, note=args.note)
     return 0

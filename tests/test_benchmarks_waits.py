@@ -34,13 +34,14 @@ def test_random_reach_integrators_writes_a_row_a_run_and_merges(bench, tmp_path)
 
 
 def test_planner_before_after_plans_the_same_as_the_base(bench, tmp_path):  # noqa: F811
-    """Against the revision this round started from, whose planner is the same algorithm: the same plan to
-    rounding (the current one writes Adam out and computes the segments in closed form)."""
+    """Against the revision this round started from, whose planner is the same algorithm when the current one
+    descends every restart (``--no-prune``): the same plan to rounding (the current one writes Adam out,
+    computes the segments in closed form and the obstacle terms' graph only near the obstacles)."""
     root = BENCHMARKS.parent
     if subprocess.run(["git", "cat-file", "-e", "0ca53ca"], cwd=root, capture_output=True).returncode != 0:
         pytest.skip("the base revision is not in this checkout")
     script = bench("planner_before_after")
-    assert script.main(["--base", "0ca53ca", "--set", "planner.iters=5", "--rounds", "1"]) == 0
+    assert script.main(["--base", "0ca53ca", "--set", "planner.iters=5", "--rounds", "1", "--no-prune"]) == 0
     base, current = json.loads((tmp_path / "planner_before_after.json").read_text())["rows"]
     assert (base["revision"], current["revision"]) == ("base", "current")
     assert current["energy"] == pytest.approx(base["energy"], rel=1e-9)
