@@ -179,7 +179,8 @@ def build_job(job) -> tuple[Any, Any]:
     agent, plant = job.build()
     settings = job.cfg.integrator
     if hasattr(agent, "substeps"):
-        agent.substeps = settings.substeps
+        if settings.substeps:  # 0: the build chose them (the IE arm's, from the curvature)
+            agent.substeps = settings.substeps
     elif settings.substeps != 1:
         raise ConfigError(f"integrator.substeps: the agent of task '{job.name}' takes no Euler steps (substeps must be 1)")
     if hasattr(agent, "integrator"):
