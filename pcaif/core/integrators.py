@@ -17,7 +17,7 @@ tensors ``y`` it is given (the proprioceptive observation, for the action of ``e
   step of the flow linearised at the beliefs, the shift included: stable at any ``δ λ_max`` like the
   implicit step, and a moving path is not slowed by it (one matrix exponential more a Hessian).
 
-Both have the same fixed points (where ``D μ̃ = R ∂F/∂μ̃``).
+All three have the same fixed points (where ``D μ̃ = R ∂F/∂μ̃``).
 
     >>> get_integrator("implicit")
     LinearlyImplicitEuler(hessian_every=1)
