@@ -274,6 +274,11 @@ def test_summed_energy_equals_the_closed_form_of_each_term(learnable):
     check()
     precisions[3].log_value = precisions[3].log_value - 0.2  # a new tensor in its place
     check()
+    precisions[0].log_value.data = precisions[0].log_value.data + 0.1  # new storage behind the same tensor
+    check()
+    with torch.inference_mode():  # a monitoring call: nothing it builds may be kept for the next step's gradient
+        summed(list(zip([e.detach() for e in eps], precisions, strict=True)))
+    check()
 
 
 def test_summed_energy_checks_the_precision_shape():
@@ -286,8 +291,8 @@ def test_summed_energy_checks_the_precision_shape():
 
 @pytest.mark.parametrize("bad", [None, float("nan"), float("inf"), float("-inf")])
 def test_finite_flags_equal_isfinite_of_every_tensor(bad):
-    """:func:`~pcaif.core.update.finite_flags` (one sum of ``0·x`` a list) against ``torch.isfinite(t).all()`` of every
-    tensor; huge finite entries (whose plain sum overflows) are finite, and tensors may differ in dtype."""
+    """:func:`~pcaif.core.update.finite_flags` (``isfinite(cat(…)).all()`` a list) against ``torch.isfinite(t).all()``
+    of every tensor; huge finite entries (whose plain sum overflows) are finite, and tensors may differ in dtype."""
     from pcaif.core.update import finite_flags
 
     g = torch.Generator().manual_seed(7)
@@ -301,6 +306,39 @@ def test_finite_flags_equal_isfinite_of_every_tensor(bad):
             (given, new)[which][-1][1] = bad
         expected = [all(bool(torch.isfinite(t).all()) for t in tensors) for tensors in (given, new)]
         assert finite_flags(given, new).tolist() == expected
+
+
+def test_a_compiled_step_still_refuses_a_non_finite_update():
+    """The finiteness check is an output of the compiled graph: inductor must not fold it away (a sum of ``0·x``
+    was folded to 0, and a compiled agent stored NaN beliefs). A NaN put in the beliefs by hand, and a NaN
+    observation, are refused by the inductor-compiled step as by the eager one, and the agent is unchanged."""
+    from pcaif import DivergenceError
+    from pcaif.core.update import finite_flags
+
+    compiled = torch.compile(finite_flags, backend="inductor", fullgraph=True)
+    ok, bad = torch.ones(3), torch.tensor([1.0, float("nan"), float("inf")])
+    assert compiled([ok, bad], [ok]).tolist() == [False, True]
+    assert compiled([ok], [bad, ok]).tolist() == [True, False]
+
+    job = get_task("reach")(resolve_config("reach", {"steps": 3}))
+    agent, plant = build_job(job)
+    obs = plant.reset(0)
+    agent.compile_update()
+    agent.step(obs)  # compiles
+    name, (mu_x, mu_v) = next(iter(agent.beliefs().items()))
+    nan = mu_x.clone()
+    nan.view(-1)[0] = float("nan")
+    agent.set_beliefs({name: (mu_x.clone(), None)})
+    before = {k: v[0].clone() for k, v in agent.beliefs().items()}
+    obs_bad = {k: v.clone() for k, v in obs.items()}
+    key = next(iter(agent.sensors.sources))
+    obs_bad[key].view(-1)[0] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        agent.step(obs_bad)
+    assert all(torch.equal(agent.beliefs()[k][0], v) for k, v in before.items())
+    agent.units[name]._buffers["mu_x"] = nan  # set by hand, past set_beliefs' check
+    with pytest.raises(DivergenceError, match=name):
+        agent.step(obs)
 
 
 @pytest.mark.parametrize("k", [0, 1, 2, 3, 4])

@@ -25,9 +25,12 @@ class SummedEnergy:
     """``(F (B,), E (B, T))`` of the terms ``[(ε_t (B, *E_t), Π_t)]``: their sum and each term's energy.
 
     The weights, the indicator and the constants depend only on the precisions and the errors' shapes;
-    they are kept from one call to the next while those stay the same (the same tensors, not changed in
-    place, same shapes, dtype and device), and built afresh where a precision is learnable (so that its
-    gradient flows) or the call is traced (:meth:`~pcaif.Agent.compile_update` reads the precisions live).
+    they are kept from one call to the next while those stay the same (the same tensors at the same storage,
+    not changed in place, same shapes, dtype and device), and built afresh where a precision is learnable (so
+    that its gradient flows), the call is traced (:meth:`~pcaif.Agent.compile_update` reads the precisions
+    live) or runs under ``torch.inference_mode`` (whose tensors a later step could not save for its
+    gradient). An in-place write autograd does not see (``precision.log_value.data.add_(…)``) is not seen
+    here either: change a fixed precision by assigning it, or in place outside ``.data``.
     """
 
     def __init__(self):
@@ -44,10 +47,19 @@ class SummedEnergy:
     def _layout_for(self, errors, flat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(½Π (N,), indicator (N, T), −½ log|Π| (T,))``, kept or built."""
         logs = [precision.log_value for _, precision in errors]
-        live = any(log.requires_grad for log in logs) or get_proxy_mode() is not None or torch.compiler.is_compiling()
+        live = (
+            any(log.requires_grad for log in logs)
+            or get_proxy_mode() is not None
+            or torch.compiler.is_compiling()
+            or torch.is_inference_mode_enabled()
+        )
         if live:
             return _layout(errors, flat)
-        key = (flat.dtype, flat.device, *((eps.shape[1:], id(p.log_value), p.log_value._version) for eps, p in errors))
+        key = (
+            flat.dtype,
+            flat.device,
+            *((eps.shape[1:], id(p.log_value), p.log_value.data_ptr(), p.log_value._version) for eps, p in errors),
+        )
         if key != self._key:
             self._layout, self._key, self._held = _layout(errors, flat), key, logs
         return self._layout

@@ -65,14 +65,18 @@ def finite_flags(given: Sequence[torch.Tensor], new: Sequence[torch.Tensor]) -> 
 
     The one finiteness check of a step: the compiled graph returns it as an output, the eager step
     computes it after the update; either way it is read once, and :meth:`~pcaif.Agent.step` raises from it.
+    Each list is checked in three tensor ops (``isfinite(cat(…)).all()``), not two a tensor. (A sum of ``0·x``
+    would be as cheap, but a compiler may fold ``0·x`` to 0 and lose the check.)
     """
-    return torch.stack([_zero_if_finite(given), _zero_if_finite(new)]) == 0
+    device = next((t.device for t in (*given, *new)), None)
+    return torch.stack([_all_finite(given, device), _all_finite(new, device)])
 
 
-def _zero_if_finite(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
-    """``Σ 0·x`` over every entry ``x`` of ``tensors``: 0 when all are finite, NaN otherwise (``0·x`` is 0 for a finite
-    ``x`` and NaN for ±Inf and NaN; a sum of zeros cannot overflow). Three tensor ops and views, not two a tensor."""
-    return (torch.cat([t.reshape(-1) for t in tensors]) * 0).sum()
+def _all_finite(tensors: Sequence[torch.Tensor], device) -> torch.Tensor:
+    """``()`` bool: every entry of every tensor of ``tensors`` is finite (``True`` for none)."""
+    if not tensors:
+        return torch.ones((), dtype=torch.bool, device=device)
+    return torch.isfinite(torch.cat([t.reshape(-1) for t in tensors])).all()
 
 
 class UpdateFunction:
