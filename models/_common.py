@@ -6,7 +6,7 @@ import dataclasses
 
 from pcaif import Task
 from pcaif.bodies import ProprioSettings
-from pcaif.config import TaskConfig
+from pcaif.config import ConfigError, TaskConfig
 
 
 @dataclasses.dataclass
@@ -22,6 +22,17 @@ class ArmTask(Task):
     @property
     def extent(self) -> float:
         return 1.05 * sum(self.cfg.lengths)
+
+
+def check_workspace(workspace: list[float], size: float) -> None:
+    """Refuse a ``workspace`` that is not ``[]`` or ``[xmin, ymin, xmax, ymax]`` with room for an object of radius ``size``."""
+    if workspace and (
+        len(workspace) != 4 or not (workspace[0] + size < workspace[2] - size and workspace[1] + size < workspace[3] - size)
+    ):
+        raise ConfigError(
+            f"workspace must be [] or [xmin, ymin, xmax, ymax] with room for objects of radius {size} "
+            f"(xmin + {size} < xmax - {size}, and so for y), got {workspace}"
+        )
 
 
 def walls(workspace: list[float], size: float) -> list[float] | None:

@@ -197,3 +197,14 @@ def test_dynamic_inference_keeps_its_objects_inside_the_walls():
         path = data[f"info/{name}"]  # (T, B, 2)
         assert float(path[..., 0].min()) < xmin + 50 and float(path[..., 0].max()) > xmax - 50  # it reaches the walls
         assert bool(((path[..., 0] >= xmin) & (path[..., 0] <= xmax) & (path[..., 1] >= ymin) & (path[..., 1] <= ymax)).all())
+
+
+@pytest.mark.parametrize("task", ["dynamic_inference", "affordances"])
+@pytest.mark.parametrize("workspace", [[410.0, 410.0, -410.0, -410.0], [-400.0, -400.0, 400.0], [0.0, 0.0, 15.0, 15.0]])
+def test_a_bad_workspace_is_refused_by_name(task, workspace):
+    """Inverted, short, or too small for the objects: refused when the config resolves, naming ``workspace``."""
+    from pcaif import ConfigError
+    from pcaif.runner import resolve_config
+
+    with pytest.raises(ConfigError, match="workspace must be"):
+        resolve_config(task, {"workspace": workspace})

@@ -7,7 +7,7 @@ import dataclasses
 from pcaif.bodies.touch import TouchSettings
 from pcaif.config import ConfigError
 
-from .._common import ArmTaskConfig
+from .._common import ArmTaskConfig, check_workspace
 
 
 @dataclasses.dataclass
@@ -44,9 +44,8 @@ class AffordancesConfig(ArmTaskConfig):
     def check(self) -> None:
         super().check()
         self.require_length(2, "ball_start", "ball_velocity", "square_start", "square_velocity")
-        if self.workspace:
-            self.require_length(4, "workspace")
         joints = len(self.lengths)
         if len(self.arm_init_deg) != joints or len(self.limits_deg) != joints:
             raise ConfigError(f"arm_init_deg and limits_deg need {joints} entries (one per length)")
         self.require_positive("pi_visual", "pi_dynamics", "touch_radius", "cause_rate")
+        check_workspace(self.workspace, self.touch_radius / 2)

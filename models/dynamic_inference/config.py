@@ -6,9 +6,10 @@ import dataclasses
 
 from pcaif.config import ConfigError
 
-from .._common import ArmTaskConfig
+from .._common import ArmTaskConfig, check_workspace
 
 OBJECTS = ("ball", "square")  #: entity 1 and 2 of the factorised hidden states; cause 0 and 1
+OBJECT_SIZE = 10.0  #: radius (ball) and half side (square) of both objects
 
 
 @dataclasses.dataclass
@@ -16,8 +17,8 @@ class DynamicInferenceConfig(ArmTaskConfig):
     """Attributes:
     length: the arm's one link; arm_init_deg: its initial angle (the agent's belief starts there too).
     ball_start, ball_velocity, square_start, square_velocity: straight-line motion (units a step).
-    workspace: ``[xmin, ymin, xmax, ymax]`` walls around the base that both objects bounce off (default: twice the
-        arm's length on each side, the drawn scene; ``[]`` for none). Without walls the objects leave for good, the
+    workspace: ``[xmin, ymin, xmax, ymax]`` walls around the base that both objects bounce off (default ±400, twice
+        the default length on each side, the drawn scene; ``[]`` for none). Without walls the objects leave for good, the
         vision error of an object at distance ``r`` stiffens its angle's update in proportion to ``r / length``,
         and past the explicit step's bound (``r ≈ 2 length / (dt Π_visual)``, about 660 at the defaults) its angle
         belief winds without end (10⁴ rad after 10⁴ steps).
@@ -54,7 +55,6 @@ class DynamicInferenceConfig(ArmTaskConfig):
         self.require_positive("length", "drive_gain", "intention_gain", "window", "pi_visual", "pi_dynamics")
         if len(self.prior) != len(OBJECTS):
             raise ConfigError(f"prior needs {len(OBJECTS)} entries (ball, square), got {self.prior}")
-        if self.workspace:
-            self.require_length(4, "workspace")
+        check_workspace(self.workspace, OBJECT_SIZE)
         if any(s < 0 for s in self.switch_steps):
             raise ConfigError(f"switch_steps must be >= 0, got {self.switch_steps}")

@@ -10,7 +10,7 @@ from pcaif.hybrid import CategoricalCause, HybridAgent
 from pcaif.plotting import Curve, Panel, joint_arm_scene, panel_figure
 from pcaif.rollout import section
 
-from .config import OBJECTS, DynamicInferenceConfig
+from .config import OBJECT_SIZE, OBJECTS, DynamicInferenceConfig
 from .model import hybrid_arm
 from .world import driven_arm
 
@@ -91,7 +91,8 @@ class DynamicInferenceTask(Task):
         return [panel_figure(out_dir, "dynamic_inference.png", panels, figsize=(7, 8))]
 
     def scene(self, data, t):
-        objects = [(data["info/ball"][t, 0], "ball", 10.0, "tab:red"), (data["info/square"][t, 0], "square", 10.0, "tab:gray")]
+        size = OBJECT_SIZE
+        objects = [(data["info/ball"][t, 0], "ball", size, "tab:red"), (data["info/square"][t, 0], "square", size, "tab:gray")]
         v = data["mu_v/arm"][t, 0, 0]
         return joint_arm_scene(
             data, t, [self.cfg.length], entities=3, objects=objects, text=f"t={t} v=({float(v[0]):.2f}, {float(v[1]):.2f})"

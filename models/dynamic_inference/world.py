@@ -9,7 +9,7 @@ from pcaif.bodies import plant_noise
 from pcaif.plants import Observation, PlantWrapper
 
 from .._common import walls
-from .config import OBJECTS, DynamicInferenceConfig
+from .config import OBJECT_SIZE, OBJECTS, DynamicInferenceConfig
 
 
 class DrivenArm(PlantWrapper):
@@ -53,7 +53,7 @@ class DrivenArm(PlantWrapper):
 def driven_arm(cfg: DynamicInferenceConfig) -> DrivenArm:
     """The arm with the ball and the square moving in straight lines, bouncing off the workspace's walls, wrapped in
     :class:`DrivenArm`."""
-    size = 10.0
+    size = OBJECT_SIZE
     box = walls(cfg.workspace, size)
     objects = [
         ObjectSpec("ball", "ball", "linear", cfg.ball_start, cfg.ball_velocity, cfg.start_jitter, box, size=size),
