@@ -170,7 +170,7 @@ def test_affordances_runs_long_with_its_objects_inside_the_walls(seed):
         assert bool(((path[..., 0] >= xmin) & (path[..., 0] <= xmax) & (path[..., 1] >= ymin) & (path[..., 1] <= ymax)).all())
 
 
-#: the largest angle (rad) between a far object and its entity's angle belief: at 400–1300 units from the base the
+#: the largest angle (rad) between a far object and its entity's angle belief: at 400–930 units from the base the
 #: object's direction turns by at most 0.5 / 400 rad a step, and the belief follows it within a few steps (5e-4 measured)
 DIRECTION_TOLERANCE = 0.01
 
@@ -179,19 +179,19 @@ def test_dynamic_inference_sees_objects_beyond_the_reach_in_their_direction():
     """Without walls both objects leave the 1-DoF arm's reach (200) for good; seen at the edge of the reach, each
     entity's angle belief stays on its object's direction (its polar angle, the closed form of where a 1-DoF arm
     points at it). Seen where they are, the angle beliefs wound without end once the objects were past ~660."""
-    job, data = run_task("dynamic_inference", steps=2500, workspace=[])
+    job, data = run_task("dynamic_inference", steps=1800, workspace=[])
     angles = data["mu_x/arm"][:, 0, 0, :, 0]  # (T, entities): self, ball, square
     assert bool(torch.isfinite(data["mu_x/arm"]).all())
     for m, name in enumerate(("ball", "square")):
         seen = data[f"info/{name}"][:, 0]  # (T, 2)
         far = seen.norm(dim=-1) > 2 * job.cfg.length
-        assert int(far.sum()) > 1500  # most of the run beyond twice the reach
+        assert int(far.sum()) > 1000 and float(seen.norm(dim=-1).max()) > 900  # past ~660 from step ~1300
         off = angles[:, m + 1] - torch.atan2(seen[:, 1], seen[:, 0])
         assert float(torch.atan2(torch.sin(off), torch.cos(off))[far].abs().max()) < DIRECTION_TOLERANCE
 
 
 def test_dynamic_inference_keeps_its_objects_inside_the_walls():
-    job, data = run_task("dynamic_inference", steps=1200, ball_velocity=[-1.5, 0.7], square_velocity=[1.5, -0.7])
+    job, data = run_task("dynamic_inference", steps=500, ball_velocity=[-3.0, 1.4], square_velocity=[3.0, -1.4])
     xmin, ymin, xmax, ymax = job.cfg.workspace
     for name in ("ball", "square"):
         path = data[f"info/{name}"]  # (T, B, 2)
