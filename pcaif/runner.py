@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 import shutil
@@ -179,8 +180,10 @@ def build_job(job) -> tuple[Any, Any]:
     agent, plant = job.build()
     settings = job.cfg.integrator
     if hasattr(agent, "substeps"):
-        if settings.substeps:  # 0: the build chose them (the IE arm's, from the curvature)
+        if settings.substeps:
             agent.substeps = settings.substeps
+        else:  # 0: the build chose them (the IE arm's, from the curvature): the run's config records the number taken
+            settings = job.cfg.integrator = dataclasses.replace(settings, substeps=agent.substeps)
     elif settings.substeps != 1:
         raise ConfigError(f"integrator.substeps: the agent of task '{job.name}' takes no Euler steps (substeps must be 1)")
     if hasattr(agent, "integrator"):

@@ -89,6 +89,17 @@ def test_a_task_records_the_substeps_it_took_and_the_runner_runs_them():
     assert job.cfg.integrator.substeps == agent.substeps >= 1
 
 
+def test_the_runner_records_the_substeps_any_build_chose():
+    """A build that resolves ``substeps`` 0 without writing the number back (``reacher``'s, which calls
+    :func:`~pcaif.bodies.build_ie_arm` itself): :func:`~pcaif.runner.build_job` records the number taken."""
+    job = get_task("deep_reach")(resolve_config("deep_reach"))
+    settings = job.arm_config()
+    job.build = lambda: build_ie_arm(settings, settings.integrator)[:2]
+    assert job.cfg.integrator.substeps == 0
+    agent, _ = build_job(job)
+    assert agent.substeps > 1 and job.cfg.integrator.substeps == agent.substeps
+
+
 def test_substeps_zero_is_refused_where_nothing_chooses_them():
     with pytest.raises(ConfigError, match="integrator.substeps must be an integer >= 1"):
         resolve_config("reach", {"integrator.substeps": 0})
