@@ -154,6 +154,42 @@ def test_exponential_step_is_the_exact_linear_flow_and_the_limit_of_euler_subste
     assert errors[1] < 1e-3 and 1.9 < errors[0] / errors[1] < 2.1, errors
 
 
+def test_exponential_step_scales_the_causes_flow_by_their_rate():
+    """States and causes of two orders with ``cause_rate`` 0.4: the flow ``dμ̃/dt = D μ̃ − R ∂F/∂μ̃`` is linear, and
+    one exponential step is its exact solution ``μ̃₀ + J⁻¹ (e^{δJ} − I) f₀`` with ``J = D − R H`` written out here
+    (``R`` 1 on the states, 0.4 on the causes; ``H`` from autograd), not with the step's ``R^½`` symmetrisation."""
+    gen = torch.Generator().manual_seed(11)
+    batch, n, c, o, rate, dt = 3, 2, 2, 3, 0.4, 0.5
+    a, w = randn(gen, n, o), randn(gen, c, o)
+    unit = Unit(
+        "u",
+        (n,),
+        orders=1,
+        likelihoods={"p": Likelihood(lambda x, v: x @ a + v[:, 0] @ w, Precision(positive(gen, o)), linear=True)},
+        prior_x=Prior(Precision(positive(gen, n))),
+        prior_v=Prior(Precision(positive(gen, 2, c))),
+        cause_shape=(c,),
+        cause_orders=2,
+        cause_rate=rate,
+        batch_size=batch,
+    )
+    agent = Agent([unit], dt=dt, integrator="exponential")
+    unit.mu_x, unit.mu_v = randn(gen, batch, 1, n), randn(gen, batch, 2, c)
+    inputs = {"u": {"p": randn(gen, batch, 1, o), "eta_x": randn(gen, batch, n), "eta_v": randn(gen, batch, 2, c)}}
+    z, f = flat_free_energy(agent, inputs, agent.beliefs())  # [x (n), v (2 orders × c)]
+    hessian, grad = hessian_blocks(f, z), torch.autograd.functional.jacobian(f, z)
+    size = z.shape[1]
+    rates = torch.tensor([1.0] * n + [rate] * 2 * c, dtype=F64)
+    d = torch.zeros(size, size, dtype=F64)
+    d[n : n + c, n + c :] = torch.eye(c, dtype=F64)  # v ← v'
+    jacobian = d - rates[:, None] * hessian
+    f0 = z @ d.T - rates * grad
+    grown = torch.linalg.matrix_exp(dt * jacobian) - torch.eye(size, dtype=F64)
+    exact = z + torch.linalg.solve(jacobian, (grown @ f0.unsqueeze(-1))).squeeze(-1)
+    new = agent.update(inputs).beliefs["u"]
+    assert_close(torch.cat([new[0].reshape(batch, -1), new[1].reshape(batch, -1)], 1), exact, EXACT, "J = D − R H")
+
+
 def test_shift_matrix_is_the_order_shift():
     gen = torch.Generator().manual_seed(12)
     beliefs = [randn(gen, 2, 3, 4), randn(gen, 2, 1, 2), randn(gen, 2, 2, 1, 3)]

@@ -137,6 +137,32 @@ def test_clearance_is_the_signed_distance_of_every_link():
     assert bool((expected > 0).any()) and bool((expected < 0).any())  # both signs are exercised
 
 
+def test_contact_and_margin_terms_are_the_penalties_of_the_signed_clearance():
+    """``contact = Σ relu(−c)²`` and ``narrow = Σ relu(m − c)²`` over the densified path's postures, links and
+    obstacles, ``c`` the signed clearance written out in this file; values and gradients. The planner computes both
+    with their graph only at postures near an obstacle, and exactly zero elsewhere."""
+    g = torch.Generator().manual_seed(0)
+    radii = torch.tensor([RADIUS, 0.2], dtype=D64)
+    planner = PosturePlanner(arm(), -1, radii.tolist(), MARGIN, LOWER, UPPER, waypoints=6, samples=4, restarts=2, iters=10)
+    n = 5
+    path = (torch.rand(n, 7, 3, generator=g, dtype=D64) * 2 - 0.5).requires_grad_()
+    obstacles = torch.rand(n, 2, 2, generator=g, dtype=D64) * 2 - 0.5
+    terms = planner.terms(path, torch.rand(n, 2, generator=g, dtype=D64), obstacles)
+    dense = planner.dense(path, 4)
+    clearance = torch.stack([signed_clearance(dense[i], obstacles[i], radii) for i in range(n)])
+    expected = {
+        "contact": torch.relu(-clearance).square().sum((1, 2, 3)),
+        "narrow": torch.relu(MARGIN - clearance).square().sum((1, 2, 3)),
+    }
+    far = clearance.amin((2, 3)) > MARGIN  # (N, P): postures clear of every obstacle by more than the margin
+    assert bool((clearance < 0).any()) and bool(far.any())  # contact, and postures where both terms are zero
+    for key, value in expected.items():
+        assert_close(terms[key], value, EXACT, key)
+        (got,) = torch.autograd.grad(terms[key].sum(), path, retain_graph=True)
+        (want,) = torch.autograd.grad(value.sum(), path, retain_graph=True)
+        assert_close(got, want, EXACT, f"∂{key}/∂path")
+
+
 def adam_with_linear_decay(planner: PosturePlanner, start, target, obstacles, iters: int) -> torch.Tensor:
     """The planner's algorithm with ``torch.optim.Adam``, written here: for every restart, Adam (``torch.optim.Adam``) with a rate
     decaying linearly to zero, on the final posture alone and then on the whole path from the straight
