@@ -281,6 +281,17 @@ def test_summed_energy_equals_the_closed_form_of_each_term(learnable):
     check()
 
 
+def test_an_overflowing_term_leaves_the_other_terms_finite():
+    """A term whose error overflows is ``inf`` alone: the others keep their energies (the Recorder's ``term/*``
+    still shows which term blew up), and the total is ``inf``."""
+    from pcaif.core.energy import SummedEnergy
+    from pcaif.core.precision import Precision
+
+    errors = [(torch.tensor([[1e300, 0.0]]), Precision(1.0)), (torch.tensor([[1.0, 2.0]]), Precision(1.0))]
+    total, energies = SummedEnergy()(errors)
+    assert energies[0, 0] == float("inf") and energies[0, 1] == 2.5 and total[0] == float("inf")
+
+
 def test_summed_energy_checks_the_precision_shape():
     from pcaif.core.energy import SummedEnergy
     from pcaif.core.precision import Precision

@@ -3,8 +3,8 @@ r"""The summed free energy of many Gaussian terms in a fixed number of tensor op
 Every term ``t`` of an agent is ``E_t = ½ ε_tᵀ Π_t ε_t − ½ log|Π_t|`` (``eq:pred_error``, as
 :func:`~pcaif.core.precision.gaussian_energy`). :class:`SummedEnergy` computes all of them at once: the
 errors of every term flattened side by side into one ``(B, N)`` tensor, squared and weighted by their ``½ Π``
-broadcast to one weight an entry, then summed term by term by one product with the ``(N, T)`` indicator of
-which entry belongs to which term, less the ``½ log|Π_t|`` constants. The gradient of ``F = Σ_t E_t`` is
+broadcast to one weight an entry, then summed term by term by one ``index_add`` over each entry's term (so an
+overflowing term is ``inf`` alone, not the others), less the ``½ log|Π_t|`` constants. The gradient of ``F = Σ_t E_t`` is
 then a handful of backward ops too, instead of a few for every term.
 """
 
@@ -24,7 +24,7 @@ __all__ = ["SummedEnergy"]
 class SummedEnergy:
     """``(F (B,), E (B, T))`` of the terms ``[(ε_t (B, *E_t), Π_t)]``: their sum and each term's energy.
 
-    The weights, the indicator and the constants depend only on the precisions and the errors' shapes;
+    The weights, the entries' terms and the constants depend only on the precisions and the errors' shapes;
     they are kept from one call to the next while those stay the same (the same tensors at the same storage,
     not changed in place, same shapes, dtype and device), and built afresh where a precision is learnable (so
     that its gradient flows), the call is traced (:meth:`~pcaif.Agent.compile_update` reads the precisions
@@ -41,11 +41,12 @@ class SummedEnergy:
     def __call__(self, errors: Sequence[tuple[torch.Tensor, Precision]]) -> tuple[torch.Tensor, torch.Tensor]:
         flat = torch.cat([eps.reshape(eps.shape[0], -1) for eps, _ in errors], dim=1)  # (B, N)
         weights, segments, constants = self._layout_for(errors, flat)
-        energies = torch.addmm(constants, flat.square() * weights, segments)  # (B, T): ½ Σ Π ε² − ½ log|Π| a term
+        weighted = flat.square() * weights  # (B, N), in the promoted dtype of the constants
+        energies = weighted.new_zeros(flat.shape[0], constants.shape[0]).index_add(1, segments, weighted) + constants
         return energies.sum(1), energies
 
     def _layout_for(self, errors, flat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(½Π (N,), indicator (N, T), −½ log|Π| (T,))``, kept or built."""
+        """``(½Π (N,), term of each entry (N,), −½ log|Π| (T,))``, kept or built."""
         logs = [precision.log_value for _, precision in errors]
         live = (
             any(log.requires_grad for log in logs)
@@ -77,5 +78,6 @@ def _layout(errors, flat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, tor
         sizes.append(math.prod(shape))
     weights = torch.cat(weights)
     dtype = torch.promote_types(flat.dtype, weights.dtype)
-    segments = torch.block_diag(*(flat.new_ones((n, 1), dtype=dtype) for n in sizes))  # (N, T)
+    terms, counts = torch.arange(len(sizes), device=flat.device), torch.tensor(sizes, device=flat.device)
+    segments = torch.repeat_interleave(terms, counts, output_size=sum(sizes))  # (N,): each entry's term
     return weights, segments, torch.stack(constants).to(dtype)
