@@ -7,6 +7,7 @@ import json
 import os
 import platform
 import shlex
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -14,11 +15,26 @@ from pathlib import Path
 import torch
 
 RESULTS = Path(__file__).resolve().parent / "results"
+CODE = ("pcaif", "models", "configs", "train")  #: what a measurement depends on (for :func:`revision`)
+
+
+def revision() -> str | None:
+    """The commit of the checkout whose ``pcaif`` this process imported (which need not be this script's: an
+    editable install points at one checkout), ``+dirty`` when its library, tasks or configs differ from that
+    commit; ``None`` outside git."""
+    import pcaif
+
+    git = ["git", "-C", str(Path(pcaif.__file__).resolve().parent.parent)]
+    head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    if head.returncode != 0:
+        return None
+    changed = subprocess.run([*git, "status", "--porcelain", "--", *CODE], capture_output=True, text=True).stdout.strip()
+    return head.stdout.strip() + ("+dirty" if changed else "")
 
 
 def write_results(name: str, rows: list[dict], **extra) -> Path:
-    """Write ``rows`` to ``results/<name>.json`` with the command line, machine, torch version and date (and
-    ``extra`` fields, e.g. the machine's load, before the rows)."""
+    """Write ``rows`` to ``results/<name>.json`` with the command line, machine, torch version, date and the
+    revision of the code measured (and ``extra`` fields, e.g. the machine's load, before the rows)."""
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / f"{name}.json"
     record = {
@@ -27,6 +43,7 @@ def write_results(name: str, rows: list[dict], **extra) -> Path:
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
         "date": time.strftime("%Y-%m-%d"),
+        "revision": revision(),
         **extra,
         "rows": rows,
     }

@@ -10,7 +10,7 @@ posteriors, which are probabilities, so only a NaN would show), and keeps the fi
 A :class:`~pcaif.core.errors.DivergenceError` or any other exception ends the task's run; the step it
 happened at is reported, and the resident memory before and after the run. Tasks that run their own loop
 (``job.trains``, ``job.loops``) are skipped, and tasks whose plant has episodes (``EPISODIC``) are capped at
-their own ``steps``. Each row names the commit it ran (``revision``, ``+dirty`` when ``pcaif/``, ``models/``,
+their own ``steps``. Each row names the commit of the code it imported (``revision``, ``+dirty`` when ``pcaif/``, ``models/``,
 ``configs/`` or ``train/`` differ from it). Results go to ``benchmarks/results/soak.json``.
 """
 
@@ -19,12 +19,11 @@ from __future__ import annotations
 import argparse
 import math
 import resource
-import subprocess
 import time
 from pathlib import Path
 
 import torch
-from _results import write_results
+from _results import revision, write_results
 
 from pcaif.config import parse_overrides
 from pcaif.core.errors import DivergenceError
@@ -33,8 +32,6 @@ from pcaif.rollout import Callback, rollout
 from pcaif.runner import build_job, default_dtype, resolve_config
 from pcaif.tasks import get_task, list_tasks
 
-ROOT = Path(__file__).resolve().parent.parent
-CODE = ("pcaif", "models", "configs", "train")  #: what a soak's result depends on (for ``revision``)
 STEPS = 100_000  #: default soak length
 EVERY = 100  #: steps between belief samples
 #: tasks whose plant runs fixed-length episodes: capped at the task's own ``steps`` (one episode)
@@ -95,16 +92,6 @@ class SoakWatch(Callback):
             "free_energy_first": self.free_energy_first,
             "free_energy_final": self.free_energy_last,
         }
-
-
-def revision() -> str | None:
-    """The checkout's commit, ``+dirty`` when the library, tasks or configs differ from it; ``None`` outside git."""
-    git = ["git", "-C", str(ROOT)]
-    head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    if head.returncode != 0:
-        return None
-    changed = subprocess.run([*git, "status", "--porcelain", "--", *CODE], capture_output=True, text=True).stdout.strip()
-    return head.stdout.strip() + ("+dirty" if changed else "")
 
 
 def rss_mb() -> float | None:
