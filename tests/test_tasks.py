@@ -92,7 +92,9 @@ def test_reach_avoid_obstacle_constraint_keeps_the_real_arm_out_of_the_square():
     """Without the planned path, the obstacle constraint (``obstacle_constraint.pi``) keeps the real arm off the
     square, where the repulsion alone lets it cross (clearance −34). It does not reach the ball: it rests on
     the square, so only the approach is checked: the hand ends nearer the ball than it started."""
-    job, data = run_task("reach_avoid", steps=200, planner={"enabled": False}, obstacle_constraint={"pi": 3.0}, repulsion={"gain": 0.0})
+    job, data = run_task(
+        "reach_avoid", steps=200, planner={"enabled": False}, obstacle_constraint={"pi": 3.0}, repulsion={"gain": 0.0}
+    )
     metrics = job.metrics(data)
     assert metrics["min_clearance"] > 0, metrics
     dist = data["info/ends"][:, 0, -1] - data["info/ball"][:, 0]
@@ -248,6 +250,28 @@ def test_agent_group_drives_each_members_joints_only():
         AgentGroup({"a": (a, lambda o: o, range(5)), "c": (a, lambda o: o, range(5))}, action_dim=9)
     with pytest.raises(ValueError, match="member 'b' drives 4 joints but its action map has size 3"):
         AgentGroup({"b": (b, lambda o: o, [0, 1, 2, 3])}, action_dim=9)
+
+
+def test_agent_group_passes_its_members_categorical_beliefs_to_the_record():
+    """A member with categorical beliefs (here a stand-in for a hybrid agent's ``categorical()``) is recorded under
+    ``categorical/<member>/<name>``; a member without any adds nothing."""
+    from pcaif.rollout import Recorder, rollout
+
+    job = get_task("two_agents")(resolve_config("two_agents", {"steps": 3}))
+    group, plant = job.build()
+    seen = []
+
+    def categorical():
+        seen.append(torch.softmax(torch.randn(group.batch_size, 3), -1))
+        return {"goal": seen[-1]}
+
+    group.agents["a"].categorical = categorical
+    assert set(group.categorical()) == {"a/goal"}
+    seen.clear()
+    recorder = Recorder()
+    rollout(group, plant, 3, seed=0, callbacks=[recorder], progress=False)
+    assert torch.equal(recorder.data["categorical/a/goal"], torch.stack(seen))
+    assert not any(key.startswith("categorical/b/") for key in recorder.data)
 
 
 def test_agent_group_checkpoint_resumes_exactly():

@@ -56,6 +56,15 @@ class AgentGroup(nn.Module):
     def beliefs(self) -> Beliefs:
         return {n: b for agent in self.agents.values() for n, b in agent.beliefs().items()}
 
+    def categorical(self) -> dict[str, torch.Tensor]:
+        """Every member's categorical beliefs (a hybrid member's causes, levels and discrete posteriors, see
+        :meth:`~pcaif.hybrid.HybridAgent.categorical`), as ``<member>/<name>``; members without any give none."""
+        out = {}
+        for member, agent in self.agents.items():
+            method = getattr(agent, "categorical", None)
+            out.update({f"{member}/{name}": probs for name, probs in (method() if callable(method) else {}).items()})
+        return out
+
     def reset(self, batch_size: int | None = None) -> None:
         for agent in self.agents.values():
             agent.reset(batch_size)
