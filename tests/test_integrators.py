@@ -377,7 +377,7 @@ def test_stiff_ie_arm_one_substep_euler_diverges():
 
 
 @pytest.mark.parametrize("method", ["implicit", "exponential"])
-def test_stiff_ie_arm_one_substep_implicit_reaches_the_ball(method):
+def test_stiff_ie_arm_reaches_the_ball_in_one_implicit_or_exponential_step(method):
     agent, plant, tolerance = stiff_arm(method)
     obs, closest = plant.reset(0), float("inf")
     for _ in range(60):  # first within the tolerance at step 53 (Euler in 4 substeps: 77)
