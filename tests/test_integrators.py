@@ -154,12 +154,10 @@ def test_exponential_step_is_the_exact_linear_flow_and_the_limit_of_euler_subste
     assert errors[1] < 1e-3 and 1.9 < errors[0] / errors[1] < 2.1, errors
 
 
-def test_exponential_step_scales_the_causes_flow_by_their_rate():
-    """States and causes of two orders with ``cause_rate`` 0.4: the flow ``dμ̃/dt = D μ̃ − R ∂F/∂μ̃`` is linear, and
-    one exponential step is its exact solution ``μ̃₀ + J⁻¹ (e^{δJ} − I) f₀`` with ``J = D − R H`` written out here
-    (``R`` 1 on the states, 0.4 on the causes; ``H`` from autograd), not with the step's ``R^½`` symmetrisation."""
+def states_and_causes(integrator: str, batch: int = 3, n: int = 2, c: int = 2, o: int = 3, rate: float = 0.4, dt: float = 0.5):
+    """A linear-Gaussian unit of ``n`` states (one order) and ``c`` causes of two orders at ``cause_rate`` ``rate``,
+    its inputs, and ``(z, F, ∂F/∂z (B, N), H (B, N, N), R (N,))`` at its beliefs, ``z = [x, v, v']``."""
     gen = torch.Generator().manual_seed(11)
-    batch, n, c, o, rate, dt = 3, 2, 2, 3, 0.4, 0.5
     a, w = randn(gen, n, o), randn(gen, c, o)
     unit = Unit(
         "u",
@@ -173,21 +171,34 @@ def test_exponential_step_scales_the_causes_flow_by_their_rate():
         cause_rate=rate,
         batch_size=batch,
     )
-    agent = Agent([unit], dt=dt, integrator="exponential")
+    agent = Agent([unit], dt=dt, integrator=integrator)
     unit.mu_x, unit.mu_v = randn(gen, batch, 1, n), randn(gen, batch, 2, c)
     inputs = {"u": {"p": randn(gen, batch, 1, o), "eta_x": randn(gen, batch, n), "eta_v": randn(gen, batch, 2, c)}}
-    z, f = flat_free_energy(agent, inputs, agent.beliefs())  # [x (n), v (2 orders × c)]
-    hessian, grad = hessian_blocks(f, z), torch.autograd.functional.jacobian(f, z)
-    size = z.shape[1]
+    z, f = flat_free_energy(agent, inputs, agent.beliefs())
     rates = torch.tensor([1.0] * n + [rate] * 2 * c, dtype=F64)
+    return agent, inputs, (z, torch.autograd.functional.jacobian(f, z), hessian_blocks(f, z), rates)
+
+
+def flat_update(agent: Agent, inputs) -> torch.Tensor:
+    """The updated ``[x, v, v']`` of :func:`states_and_causes`'s unit, one row per agent."""
+    new = agent.update(inputs).beliefs["u"]
+    return torch.cat([new[0].flatten(1), new[1].flatten(1)], 1)
+
+
+def test_exponential_step_scales_the_causes_flow_by_their_rate():
+    """States and causes of two orders with ``cause_rate`` 0.4: the flow ``dμ̃/dt = D μ̃ − R ∂F/∂μ̃`` is linear, and
+    one exponential step is its exact solution ``μ̃₀ + J⁻¹ (e^{δJ} − I) f₀`` with ``J = D − R H`` written out here
+    (``R`` 1 on the states, 0.4 on the causes; ``H`` from autograd), not with the step's ``R^½`` symmetrisation."""
+    n, c, dt = 2, 2, 0.5
+    agent, inputs, (z, grad, hessian, rates) = states_and_causes("exponential", n=n, c=c, dt=dt)
+    size = z.shape[1]
     d = torch.zeros(size, size, dtype=F64)
     d[n : n + c, n + c :] = torch.eye(c, dtype=F64)  # v ← v'
     jacobian = d - rates[:, None] * hessian
     f0 = z @ d.T - rates * grad
     grown = torch.linalg.matrix_exp(dt * jacobian) - torch.eye(size, dtype=F64)
     exact = z + torch.linalg.solve(jacobian, (grown @ f0.unsqueeze(-1))).squeeze(-1)
-    new = agent.update(inputs).beliefs["u"]
-    assert_close(torch.cat([new[0].reshape(batch, -1), new[1].reshape(batch, -1)], 1), exact, EXACT, "J = D − R H")
+    assert_close(flat_update(agent, inputs), exact, EXACT, "J = D − R H")
 
 
 def test_shift_matrix_is_the_order_shift():
@@ -275,34 +286,13 @@ def test_per_agent_hessian_equals_autograd_on_an_ie_pair():
 
 def test_implicit_step_with_causes_scales_by_the_cause_rate():
     """``δ (I + δ R H)⁻¹ (D μ̃ − R ∂F/∂μ̃)`` with ``R`` = 1 on the states and ``r`` on the causes' path."""
-    gen = torch.Generator().manual_seed(11)
-    batch, n, c, o, rate, dt = 3, 2, 2, 3, 0.4, 0.5
-    a, cw = randn(gen, n, o), randn(gen, c, o)
-    unit = Unit(
-        "u",
-        (n,),
-        orders=1,
-        likelihoods={"p": Likelihood(lambda x, v: x @ a + v[:, 0] @ cw, Precision(positive(gen, o)), linear=True)},
-        prior_x=Prior(Precision(positive(gen, n))),
-        prior_v=Prior(Precision(positive(gen, 2, c))),
-        cause_shape=(c,),
-        cause_orders=2,
-        cause_rate=rate,
-        batch_size=batch,
-    )
-    agent = Agent([unit], dt=dt, integrator="implicit")
-    unit.mu_x, unit.mu_v = randn(gen, batch, 1, n), randn(gen, batch, 2, c)
-    inputs = {"u": {"p": randn(gen, batch, 1, o), "eta_x": randn(gen, batch, n), "eta_v": randn(gen, batch, 2, c)}}
-    z, f = flat_free_energy(agent, inputs, agent.beliefs())
-    hessian = hessian_blocks(f, z)
-    grad = torch.autograd.functional.jacobian(f, z)  # (B, N)
-    rates = torch.tensor([1.0] * n + [rate] * 2 * c, dtype=F64)
-    shift = torch.cat([torch.zeros(batch, n, dtype=F64), unit.mu_v[:, 1], torch.zeros(batch, c, dtype=F64)], 1)
+    batch, n, c, dt = 3, 2, 2, 0.5
+    agent, inputs, (z, grad, hessian, rates) = states_and_causes("implicit", batch=batch, n=n, c=c, dt=dt)
+    mu_v = agent.units["u"].mu_v
+    shift = torch.cat([torch.zeros(batch, n, dtype=F64), mu_v[:, 1], torch.zeros(batch, c, dtype=F64)], 1)
     matrix = torch.eye(n + 2 * c, dtype=F64) + dt * rates[:, None] * hessian
     step = dt * torch.linalg.solve(matrix, (shift - rates * grad).unsqueeze(-1)).squeeze(-1)
-
-    new, _, _, _ = agent.update(inputs)
-    assert_close(torch.cat([new["u"][0].reshape(batch, -1), new["u"][1].reshape(batch, -1)], 1), z + step, EXACT)
+    assert_close(flat_update(agent, inputs), z + step, EXACT)
 
 
 # ----------------------------------------------------------------------------- against the paper's update
