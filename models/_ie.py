@@ -53,8 +53,6 @@ class IEArmTask(Task):
         agent, plant, self.target_links = build_ie_arm(
             cfg, cfg.integrator, batch_size=cfg.batch_size, seed=cfg.seed, device=cfg.device, **self.model_parts(cfg)
         )
-        for config in {id(c): c for c in (cfg, self.cfg)}.values():  # the substeps taken, for the runner and the record
-            config.integrator = dataclasses.replace(config.integrator, substeps=agent.substeps)
         return agent, plant
 
     def scene(self, data, t):

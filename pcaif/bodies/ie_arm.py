@@ -28,7 +28,7 @@ from torch import nn
 
 from ..core import Agent, Constraint, Likelihood, Precision, Prior, Sensor, SensorMap
 from ..core.errors import check_tensor
-from ..core.integrators import per_agent_hessian
+from ..core.integrators import _finite, per_agent_hessian
 from ..core.settings import ConfigError, IntegratorSettings, Settings
 from ..core.unit import flatten_beliefs
 from ..core.update import leaves
@@ -335,7 +335,7 @@ def curvature_substeps(agent: Agent, obs: dict[str, torch.Tensor], dt: float) ->
     with torch.enable_grad():
         grads = torch.autograd.grad(agent.free_energy(inputs, beliefs)[0].sum(), wrt, create_graph=True)
         hessian = per_agent_hessian(grads, wrt).detach()  # (B, N, N)
-    hessian = torch.where(torch.isfinite(hessian), hessian, torch.zeros_like(hessian))
+    hessian = _finite(hessian)
     root = torch.cat([torch.full((mu[0].numel(),), rate) for mu, rate in zip(wrt, rates, strict=True)]).sqrt().to(hessian)
     lam = float(torch.linalg.eigvalsh(root[:, None] * hessian * root).amax())
     substeps = max(1, math.ceil(dt * lam / STABLE_STEP))
