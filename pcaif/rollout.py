@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import torch
 
-from .core.agent import Agent, StepOutput
+from .core.agent import Agent, StepOutput, categorical
 from .plants.base import Observation, Plant
 from .progress import bar, showing
 
@@ -66,13 +66,6 @@ class Recorder(Callback):
 
     def on_end(self):
         self.data = {k: torch.stack(v) for k, v in self._rows.items()}
-
-
-def categorical(agent) -> dict[str, torch.Tensor]:
-    """``agent.categorical()`` ``{name: (B, K)}`` (the hybrid causes and levels' ``v``, a discrete model's posteriors)
-    for an agent that has the method, else ``{}``: what the :class:`Recorder` and the TensorBoard sink log of it."""
-    method = getattr(agent, "categorical", None)
-    return method() if callable(method) else {}
 
 
 def section(data: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:

@@ -22,6 +22,13 @@ from .update import Inputs, StepSizes, Update, UpdateFunction, finite_flags, fla
 __all__ = ["Agent", "StepOutput", "Update", "Inputs"]
 
 
+def categorical(agent) -> dict[str, torch.Tensor]:
+    """``agent.categorical()`` ``{name: (B, K)}`` (the hybrid causes and levels' ``v``, a discrete model's posteriors)
+    for an agent that has the method, else ``{}``: what the :class:`~pcaif.Recorder` and the TensorBoard sink log of it."""
+    method = getattr(agent, "categorical", None)
+    return method() if callable(method) else {}
+
+
 def _non_finite_unit(beliefs: Beliefs) -> str | None:
     """The first unit whose beliefs hold NaN/Inf, or ``None``."""
     for name, (mu_x, mu_v) in beliefs.items():

@@ -7,7 +7,7 @@ from collections.abc import Callable, Mapping, Sequence
 import torch
 from torch import nn
 
-from .agent import Agent, StepOutput
+from .agent import Agent, StepOutput, categorical
 from .unit import Beliefs
 
 __all__ = ["AgentGroup"]
@@ -59,11 +59,7 @@ class AgentGroup(nn.Module):
     def categorical(self) -> dict[str, torch.Tensor]:
         """Every member's categorical beliefs (a hybrid member's causes, levels and discrete posteriors, see
         :meth:`~pcaif.hybrid.HybridAgent.categorical`), as ``<member>/<name>``; members without any give none."""
-        out = {}
-        for member, agent in self.agents.items():
-            method = getattr(agent, "categorical", None)
-            out.update({f"{member}/{name}": probs for name, probs in (method() if callable(method) else {}).items()})
-        return out
+        return {f"{member}/{name}": probs for member, agent in self.agents.items() for name, probs in categorical(agent).items()}
 
     def reset(self, batch_size: int | None = None) -> None:
         for agent in self.agents.values():
