@@ -18,10 +18,10 @@ class DynamicInferenceConfig(ArmTaskConfig):
     length: the arm's one link; arm_init_deg: its initial angle (the agent's belief starts there too).
     ball_start, ball_velocity, square_start, square_velocity: straight-line motion (units a step).
     workspace: ``[xmin, ymin, xmax, ymax]`` walls around the base that both objects bounce off (default ±400, twice
-        the default length on each side, the drawn scene; ``[]`` for none). Without walls the objects leave for good, the
-        vision error of an object at distance ``r`` stiffens its angle's update in proportion to ``r / length``,
-        and past the explicit step's bound (``r ≈ 2 length / (dt Π_visual)``, about 660 at the defaults) its angle
-        belief winds without end (10⁴ rad after 10⁴ steps).
+        the default length on each side, the drawn scene; ``[]`` for none). Without walls the objects leave for good;
+        the vision sees them at the edge of the reach (``ReachSensor``), so their angle beliefs stay on their
+        directions (seen where they are, an object at distance ``r`` would stiffen its angle's update by
+        ``r / length``, past the explicit step's bound beyond ``r ≈ 2 length / (dt Π_visual)``, about 660).
     start_jitter: std of a Gaussian perturbation of both objects' starts (drawn from the plant's generator).
     switch_steps: plant steps at which the followed object changes (ball first).
     drive_gain: ``k_drive`` of the plant's steering (per time unit).
